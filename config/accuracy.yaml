@@ -38,7 +38,8 @@ stability_lbm:              # 3-D Taylor-Green vortex toward tau -> 1/2
 stability_dem:              # undamped elastic gas: energy error vs dt = t_c / N
   steps_per_contact: [1.5, 2, 3, 5, 10, 20, 50]
   contact_times: 400
-criteria:                   # thresholds turning the map into limits (results/limits_measured.json)
-  drag_error: 0.10
-  restitution_error: 0.01
+criteria:                   # refusal floors turning the map into solver/limits_measured.json (not targets:
+  drag_error: 0.20          #   a scene asks for more with `accuracy:`). 20% ~ Kozeny-Carman's own spread
+  restitution_error: 0.02   #   (Carman 1937): coarser, the LBM is no better than the correlation it replaces
   dem_energy_error: 0.01
+  darcy_error: 0.01         # Darcy velocity error caused by drho/rho (pressure_channel)

@@ -29,6 +29,7 @@ rule accuracy:
     input:
         "results/accuracy.nc",
         "results/limits_measured.json",
+        "solver/limits_measured.json",
         f"{ACC}/accuracy_pareto.png",
         f"{ACC}/stability_map.png",
 
@@ -61,6 +62,17 @@ rule accuracy_collect:
     shell:
         "{sys.executable} -m analysis.accuracy collect {input.parts} --config {input.config} "
         "--out {output.table} --limits {output.limits}"
+
+
+rule accuracy_solver_limits:
+    """THE limits table of the units module (solver/limits.py loads it; committed, so a fresh clone
+    refuses scenes by the measured map without running this workflow)."""
+    output:
+        "solver/limits_measured.json",
+    input:
+        "results/limits_measured.json",
+    shell:
+        "{sys.executable} -m analysis.accuracy solver-limits {input} --out {output}"
 
 
 rule accuracy_plots:

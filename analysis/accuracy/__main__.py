@@ -1,4 +1,4 @@
-"""python -m analysis.accuracy {run,collect,plot,choose} (the steps of workflow/accuracy.smk)."""
+"""python -m analysis.accuracy {run,collect,solver-limits,plot,choose}: the steps of workflow/accuracy.smk."""
 
 from __future__ import annotations
 
@@ -24,6 +24,9 @@ def main(argv=None) -> int:
     c.add_argument("--config", default="config/accuracy.yaml")
     c.add_argument("--out", required=True)
     c.add_argument("--limits", required=True)
+    t = sub.add_parser("solver-limits", help="limits_measured.json -> the table solver/limits.py loads")
+    t.add_argument("measured")
+    t.add_argument("--out", required=True)
     p = sub.add_parser("plot", help="accuracy.nc -> Pareto chart and stability map")
     p.add_argument("table")
     p.add_argument("--pareto", required=True)
@@ -51,6 +54,11 @@ def main(argv=None) -> int:
         recs = [r for f in a.inputs for r in json.loads(Path(f).read_text())]
         write_table(recs, a.out, config=cfg.model_dump())
         Path(a.limits).write_text(json.dumps(measured_limits(recs, cfg.criteria), indent=1) + "\n")
+    elif a.cmd == "solver-limits":
+        from analysis.accuracy.limits import solver_table
+
+        table = solver_table(json.loads(Path(a.measured).read_text()))
+        Path(a.out).write_text(json.dumps(table, indent=1) + "\n")
     elif a.cmd == "plot":
         from analysis.accuracy.plots import pareto_plot, stability_map
         from analysis.accuracy.table import load_table

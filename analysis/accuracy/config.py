@@ -96,11 +96,14 @@ class DemStabilityGrid(_Model):
 
 
 class Criteria(_Model):
-    """Thresholds that turn the measured map into limits (results/limits_measured.json)."""
+    """Thresholds that turn the measured map into the refusal limits (solver/limits_measured.json):
+    floors below which a scene is refused, not accuracy targets (a scene asks for more with
+    ``accuracy:``, the planner)."""
 
-    drag_error: float = Field(0.10, gt=0)
-    restitution_error: float = Field(0.01, gt=0)
+    drag_error: float = Field(0.20, gt=0, description="every setting's drag error at min_cells_per_diameter")
+    restitution_error: float = Field(0.02, gt=0)
     dem_energy_error: float = Field(0.01, gt=0)
+    darcy_error: float = Field(0.01, gt=0, description="Darcy velocity error at max_density_variation")
 
 
 class AccuracyConfig(_Model):

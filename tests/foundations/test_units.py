@@ -12,6 +12,7 @@ from hypothesis import given
 from hypothesis import strategies as st
 
 from solver.config import ConfigError, Scene, validate
+from solver.limits import LIMITS
 from solver.units import (
     DIMENSIONS,
     Units,
@@ -112,7 +113,8 @@ def test_refuses_dem_step_above_contact_fraction():
 
 def test_refuses_too_few_cells_per_diameter():
     msg = refusal(scene("seepage_column", numerics__cells_per_diameter=4))
-    assert "4 cells per smallest diameter" in msg and "numerics.cells_per_diameter >= 5" in msg
+    assert "4 cells per smallest diameter" in msg
+    assert f"numerics.cells_per_diameter >= {LIMITS.min_cells_per_diameter:g}" in msg  # the one table
 
 
 def test_refuses_non_whole_number_of_cells():
