@@ -2,7 +2,10 @@
 
 Dims ``gradient`` (the configured hydraulic gradient across the bed, ascending), ``layer`` (1 = top),
 ``time``. Variables ``effective_stress_zz(gradient, layer, time)`` [Pa], ``layer_depth(layer)`` [m],
-``bed_height``, ``measured_gradient``, ``darcy_velocity``, ``porosity`` ``(gradient, time)``; global
+``bed_height``, ``measured_gradient``, ``darcy_velocity``, ``porosity`` ``(gradient, time)``;
+``terzaghi_stress_zz`` (Terzaghi's principle on the actual specimen), ``buoyant_weight_above``,
+``excess_pore_pressure``, ``seepage_force_above``, ``love_weber_zz_by_centre``, ``layer_displacement``
+``(gradient, layer, time)`` (definitions: :mod:`analysis.stress`); global
 attributes ``critical_gradient_theory = (Gs - 1)(1 - n0)`` (Terzaghi; ``Gs = rho_s / rho_f``, ``n0`` the
 measured initial porosity), ``porosity_initial``, ``particle_density``, ``fluid_density``,
 ``fluid_viscosity``, ``gravity`` and the runs' provenance.
@@ -24,6 +27,10 @@ import numpy as np
 import xarray as xr
 
 PER_TIME = ("bed_height", "measured_gradient", "darcy_velocity", "porosity")
+# per (layer, time) in each stress file, stacked to (gradient, layer, time) with the stress file's
+# units and long_name: Terzaghi on the actual specimen and the checks behind it (analysis/stress.py)
+PER_LAYER = ("terzaghi_stress_zz", "buoyant_weight_above", "excess_pore_pressure", "seepage_force_above",
+             "love_weber_zz_by_centre", "layer_displacement")
 SHARED_ATTRS = ("particle_density", "fluid_density", "fluid_viscosity", "gravity")
 
 
@@ -68,6 +75,10 @@ def collect(gradients: list[float], datasets: list[xr.Dataset], names: list[str]
             )
         if ds.sizes["layer"] != ref.sizes["layer"]:
             raise ValueError(f"{name} has {ds.sizes['layer']} layers, {names[0]} has {ref.sizes['layer']}")
+        missing = [v for v in ("effective_stress_zz", *PER_LAYER, *PER_TIME) if v not in ds.variables]
+        if missing:
+            raise ValueError(f"{name} lacks {missing}: not a stress file of this version of analysis.stress; "
+                             "rerun the stress rule")
     depth = np.stack([ds["layer_depth"].values for ds in datasets])
     thickness = float(ref["layer_top"].values[0] - ref["layer_bottom"].values[0])
     spread = float((depth.max(axis=0) - depth.min(axis=0)).max())
@@ -92,8 +103,7 @@ def collect(gradients: list[float], datasets: list[xr.Dataset], names: list[str]
     out = xr.Dataset(
         {
             "effective_stress_zz": var(("gradient", "layer", "time"), stack("effective_stress_zz"), "Pa",
-                                       "vertical effective stress (Love-Weber sigma_zz, compression "
-                                       "positive)"),
+                                       ref["effective_stress_zz"].attrs["long_name"]),
             "layer_depth": var(("layer",), depth.mean(axis=0), "m",
                                "depth of the layer centre below the initial bed surface"),
             "layer_top": var(("layer",), np.mean([ds["layer_top"].values for ds in datasets], axis=0), "m",
@@ -107,6 +117,8 @@ def collect(gradients: list[float], datasets: list[xr.Dataset], names: list[str]
             "darcy_velocity": var(("gradient", "time"), stack("darcy_velocity"), "m s-1",
                                   "superficial (Darcy) velocity inside the bed"),
             "porosity": var(("gradient", "time"), porosity, "1", "bulk porosity of the bed interior"),
+            **{name: var(("gradient", "layer", "time"), stack(name), ref[name].attrs["units"],
+                         ref[name].attrs["long_name"]) for name in PER_LAYER},
         },
         coords={
             "gradient": ("gradient", g, {"units": "1",
@@ -128,6 +140,8 @@ def collect(gradients: list[float], datasets: list[xr.Dataset], names: list[str]
         bed_definition=str(ref.attrs.get("bed_definition", "")),
         porosity_definition=str(ref.attrs.get("porosity_definition", "")),
         layer_assignment=str(ref.attrs.get("layer_assignment", "")),
+        stress_estimator=str(ref.attrs.get("stress_estimator", "")),
+        terzaghi_definition=str(ref.attrs.get("terzaghi_definition", "")),
     )
     return out
 

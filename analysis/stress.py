@@ -1,18 +1,44 @@
 """Layer-averaged stress from contact forces (Love–Weber), the effective stress of the sand-boiling study.
 
-The initial specimen, from the bed bottom to the initial bed surface (:mod:`analysis.bed`), is cut into
-``n_layers`` equal horizontal layers, numbered 1 = top ... n = bottom. Each particle belongs to the layer
-holding its centre **at the first output time**; membership is fixed for the whole run, so a layer is a
-material set of grains that the seepage may lift. Per layer and time the Love–Weber average stress is
+**Layers.** The initial specimen, from the bed bottom to the initial bed surface (:mod:`analysis.bed`), is
+cut into ``n_layers`` equal horizontal layers, numbered 1 = top ... n = bottom. Each particle belongs to
+the layer holding its centre **at the first output time**; membership is fixed for the whole run, so a
+layer is a material set of grains that the seepage may lift. At time ``t`` layer ``k`` is the slab
+``[bottom_k + s_k(t), top_k + s_k(t)]``, ``s_k(t)`` = mean vertical displacement of its member grains
+(zero for a bed at rest; the slab follows a lifted plug).
 
-    sigma_ab = -(1 / V_layer) sum_{p in layer} sum_{c of p} (x_c - x_p)_a f_{c,b}
+**Stress: Love–Weber with a slab weight.** Per layer and time
 
-(Love 1927; Weber 1966; e.g. Christoffersen, Mehrabadi & Nemat-Nasser 1981), reported **compression
-positive**, with ``V_layer`` = layer thickness x box cross-section and ``f_c`` the contact force on
-``p``. The run file lists each contact once, with the force on ``i`` from ``j``: particle ``i`` gets
-``f`` with branch ``x_c - x_i``, particle ``j`` (``j >= 0``) gets ``-f`` with branch ``x_c - x_j``; a wall
-contact (``j < 0``) counts for ``i`` only. Branches use the minimum image on periodic axes. The ZZ
-component is the vertical **effective stress** (MISSION "Result 2").
+    sigma_ab = -(1 / V_layer) sum_c sum_{p = i, j} w_k(p, c) (x_c - x_p)_a f_{c,b}^{(p)}
+
+(Love 1927; Weber 1966; Christoffersen, Mehrabadi & Nemat-Nasser 1981), compression positive,
+``V_layer`` = layer thickness x box cross-section, ``f^{(p)}`` the contact force on ``p`` (``f`` on ``i``,
+``-f`` on ``j``; a wall contact counts for ``i`` only), branches by minimum image on periodic axes. The
+weight ``w_k(p, c)`` is the fraction of the branch segment ``x_p -> x_c`` (its z extent) inside the
+slab: this is the coarse-grained stress with a slab (Heaviside) kernel of Goldhirsch (2010, Granular
+Matter 12:239, eq. 42) and Weinhart et al. (2012, Granular Matter 14:289), the exact discrete form of
+``(1 / h) int_slab sigma_zz(z) dz`` with ``sigma_zz(z) A`` = the force carried by the branches crossing
+the plane ``z``. A slab that holds every grain gives the plain Love–Weber sum over all particles.
+
+Why not the plain sum over the particles whose centres lie in the layer (kept as
+``love_weber_zz_by_centre``): it integrates each member grain's stress over the grain's whole extent,
+which reaches half a diameter beyond the slab, but divides by the slab volume. Where a layer is about
+one grain thick (the default sweep's bed is 5.4 grains deep) and the packing is layered near the floor,
+the number of centres in a slab is not its volume share: in the default packing layer 4 holds 37
+centres against 25–30 in the others, and at i = 0 (no fluid force, an exactly known static state) the
+centre sum reads 1.20 x the weight above it while the slab weight reads 0.99 (docs: README, "What the
+default sweep shows"). For layers many grains thick the two agree.
+
+**Terzaghi on the actual specimen** (Terzaghi's principle ``sigma' = sigma_v - u``), per layer and time,
+as slab means like the stress: ``buoyant_weight_above`` = ``(rho_s - rho_f) g`` x (solid volume above
+``z``, exact spherical caps) / area; ``excess_pore_pressure`` = ``u(z) - u(z_s)``, the measured
+slice-mean excess pressure relative to the top of the highest grain ``z_s`` (piezometers in the bed);
+``terzaghi_stress_zz`` = their difference. With a uniform porosity and gradient i this is Terzaghi's
+line ``(i_c - i) gamma_w z``; in the real 5-grain bed the loose surface zone (one diameter where the
+solid fraction falls from the bulk value to zero) is far more permeable and carries little of the head
+loss, so the pore pressure is not linear in depth and the top layers carry more than the line.
+``seepage_force_above`` = slab mean of the z-sum of the DEM's ``hydrodynamic_force`` on the grains whose
+centres lie above ``z``, per area: the solver check that the seepage force equals the pore-pressure drop.
 
 The tensor is stored symmetrised, components ``xx yy zz xy xz yz``.
 
@@ -30,13 +56,13 @@ import numpy as np
 import xarray as xr
 
 from analysis.bed import bed_geometry_series
-from analysis.gradient import darcy_velocity, measured_gradient
+from analysis.gradient import darcy_velocity, interpolate_profile, measured_gradient
 
 COMPONENTS = ("xx", "yy", "zz", "xy", "xz", "yz")
 _COMPONENT_INDEX = ((0, 0), (1, 1), (2, 2), (0, 1), (0, 2), (1, 2))
 RUN_VARIABLES = ("time", "position", "radius", "particle_density", "z_slice", "fluid_pressure",
-                 "superficial_velocity", "contact_count", "contact_i", "contact_j", "contact_point",
-                 "contact_force")
+                 "superficial_velocity", "hydrodynamic_force", "contact_count", "contact_i", "contact_j",
+                 "contact_point", "contact_force")
 
 
 # ----------------------------------------------------------------------------------------------------
@@ -114,6 +140,88 @@ def layer_stress(position, layer, n_layers, volume, ci, cj, cpoint, cforce, box_
     return s / volume
 
 
+def slab_fraction(z_a, z_b, lo: float, hi: float) -> np.ndarray:
+    """Fraction of each segment ``[z_a, z_b]`` (its z extent) inside the slab ``[lo, hi)``.
+
+    A horizontal segment (zero z extent) counts wholly where its height lies in ``[lo, hi)``, so
+    adjacent slabs share every segment exactly once.
+    """
+    z_a = np.asarray(z_a, dtype=float)
+    z_b = np.asarray(z_b, dtype=float)
+    a, b = np.minimum(z_a, z_b), np.maximum(z_a, z_b)
+    length = b - a
+    overlap = np.clip(np.minimum(hi, b) - np.maximum(lo, a), 0.0, None)
+    flat = length <= 1e-12 * np.maximum(1.0, np.abs(b))
+    point = ((z_a >= lo) & (z_a < hi)).astype(float)
+    return np.where(flat, point, overlap / np.where(flat, 1.0, length))
+
+
+def slab_stress(position, slab_lo, slab_hi, volume, ci, cj, cpoint, cforce, box_lo, box_hi, periodic):
+    """Love–Weber with a slab weight (module doc): ``(n_slabs, 3, 3)`` [Pa], compression positive.
+
+    ``slab_lo``, ``slab_hi`` (n,) heights [m]; each branch segment ``x_p -> x_c`` enters slab ``k`` with
+    the fraction of its z extent inside it.
+    """
+    ci = np.asarray(ci)
+    cj = np.asarray(cj)
+    cforce = np.asarray(cforce, dtype=float)
+    cpoint = np.asarray(cpoint, dtype=float)
+    bi = minimum_image(cpoint - position[ci], box_lo, box_hi, periodic)
+    pair = cj >= 0
+    bj = minimum_image(cpoint[pair] - position[cj[pair]], box_lo, box_hi, periodic)
+    fj = -cforce[pair]
+    zi, zj = position[ci, 2], position[cj[pair], 2]
+    n = len(slab_lo)
+    s = np.empty((n, 3, 3))
+    for k in range(n):
+        wi = slab_fraction(zi, zi + bi[:, 2], slab_lo[k], slab_hi[k])
+        wj = slab_fraction(zj, zj + bj[:, 2], slab_lo[k], slab_hi[k])
+        s[k] = -(np.einsum("c,ca,cb->ab", wi, bi, cforce) + np.einsum("c,ca,cb->ab", wj, bj, fj))
+    return s / volume
+
+
+def _cap_below_integral(h: np.ndarray, z: np.ndarray, r: np.ndarray) -> np.ndarray:
+    """``int_{-inf}^{h} V_below(h') dh'`` for spheres (centre ``z``, radius ``r``): exact.
+
+    ``V_below`` is :func:`analysis.bed.cap_volume_below`, ``pi (r a^2 - a^3 / 3)`` with
+    ``a = clip(h - (z - r), 0, 2r)``; its integral in ``a`` is ``pi (r a^3 / 3 - a^4 / 12)``, and above the
+    sphere the full volume accumulates linearly.
+    """
+    a = np.clip(h - (z - r), 0.0, 2.0 * r)
+    above = np.clip(h - (z + r), 0.0, None)
+    return np.pi * (r * a**3 / 3.0 - a**4 / 12.0) + (4.0 / 3.0) * np.pi * r**3 * above
+
+
+def solid_volume_above_slab_mean(lo: float, hi: float, z: np.ndarray, r: np.ndarray, weight=1.0) -> float:
+    """Mean over ``h`` in ``[lo, hi]`` of the solid volume above the plane ``h`` [m^3] (exact), each
+    sphere's volume times ``weight`` (scalar or per sphere, e.g. its buoyant unit weight)."""
+    full = (4.0 / 3.0) * np.pi * r**3
+    below = (_cap_below_integral(hi, z, r) - _cap_below_integral(lo, z, r)) / (hi - lo)
+    return float((np.asarray(weight) * (full - below)).sum())
+
+
+def centres_above_slab_mean(lo: float, hi: float, z: np.ndarray, values: np.ndarray) -> float:
+    """Mean over ``h`` in ``[lo, hi]`` of ``sum values[p]`` over the particles with centre above ``h``."""
+    return float((np.asarray(values) * np.clip((z - lo) / (hi - lo), 0.0, 1.0)).sum())
+
+
+def profile_slab_mean(z_slice, values, lo: float, hi: float, samples: int = 257) -> float:
+    """Mean of the linearly interpolated slice profile over ``[lo, hi]`` (trapezoid on a fine grid)."""
+    z_slice = np.asarray(z_slice, dtype=float)
+    values = np.asarray(values, dtype=float)
+    interpolate_profile(z_slice, values, lo)  # refuses a slab off the fluid slices
+    interpolate_profile(z_slice, values, hi)
+    zq = np.linspace(lo, hi, samples)
+    v = np.interp(zq, z_slice, values)
+    # linear extrapolation beyond the end slices, as interpolate_profile does
+    below, above = zq < z_slice[0], zq > z_slice[-1]
+    slope_lo = (values[1] - values[0]) / (z_slice[1] - z_slice[0])
+    slope_hi = (values[-1] - values[-2]) / (z_slice[-1] - z_slice[-2])
+    v[below] = values[0] + (zq[below] - z_slice[0]) * slope_lo
+    v[above] = values[-1] + (zq[above] - z_slice[-1]) * slope_hi
+    return float(np.trapezoid(v, zq) / (hi - lo))
+
+
 def contact_offsets(contact_count: np.ndarray, n_contact: int) -> np.ndarray:
     """Start offsets (T+1,) of each time's contacts in the CF contiguous ragged array."""
     count = np.asarray(contact_count, dtype=np.int64)
@@ -189,22 +297,44 @@ def analyse_run(run: xr.Dataset, n_layers: int = 5) -> xr.Dataset:
     if ci.size and (ci.min() < 0 or ci.max() >= radius.size or cj.max() >= radius.size):
         raise ValueError("contact_i/contact_j hold particle indices outside [0, N): corrupt run file")
 
+    hydro_z = np.asarray(run["hydrodynamic_force"].values, dtype=float)[..., 2]
+    if hydro_z.shape != (time.size, radius.size):
+        raise ValueError(f"hydrodynamic_force has shape {run['hydrodynamic_force'].shape}, expected "
+                         f"(time, particle, axis) = ({time.size}, {radius.size}, 3)")
+    z_slice = np.asarray(run["z_slice"].values, dtype=float)
+    pressure = np.asarray(run["fluid_pressure"].values, dtype=float)
+    volumes = 4.0 / 3.0 * np.pi * radius**3
+    buoyant_unit = (rho_s - rho_f) * gravity  # per grain [N m-3]
+
+    counts = np.bincount(layer, minlength=n_layers)
     sigma = np.empty((n_layers, time.size, len(COMPONENTS)))
+    by_centre = np.empty((n_layers, time.size))
+    shift = np.empty((n_layers, time.size))
+    weight_above = np.empty((n_layers, time.size))
+    pore = np.empty((n_layers, time.size))
+    seepage_above = np.empty((n_layers, time.size))
     for t in range(time.size):
+        z_t = position[t, :, 2]
+        shift[:, t] = np.bincount(layer, weights=z_t - position[0, :, 2], minlength=n_layers) / counts
+        lo, hi = layer_bottom + shift[:, t], layer_top + shift[:, t]
         sl = slice(offsets[t], offsets[t + 1])
-        s = layer_stress(position[t], layer, n_layers, volume, ci[sl], cj[sl], cpoint[sl], cforce[sl],
-                         box_lo, box_hi, periodic)
+        args = (ci[sl], cj[sl], cpoint[sl], cforce[sl], box_lo, box_hi, periodic)
+        s = slab_stress(position[t], lo, hi, volume, *args)
         s = 0.5 * (s + s.transpose(0, 2, 1))
         for k, (a, b) in enumerate(_COMPONENT_INDEX):
             sigma[:, t, k] = s[:, a, b]
+        by_centre[:, t] = layer_stress(position[t], layer, n_layers, volume, *args)[:, 2, 2]
+        z_solid_top = float((z_t + radius).max())
+        u_top = interpolate_profile(z_slice, pressure[t], z_solid_top)
+        for k in range(n_layers):
+            weight_above[k, t] = solid_volume_above_slab_mean(lo[k], hi[k], z_t, radius, buoyant_unit) / area
+            pore[k, t] = profile_slab_mean(z_slice, pressure[t], lo[k], hi[k]) - u_top
+            seepage_above[k, t] = centres_above_slab_mean(lo[k], hi[k], z_t, hydro_z[t]) / area
 
-    z_slice = np.asarray(run["z_slice"].values, dtype=float)
-    grad = measured_gradient(z_slice, run["fluid_pressure"].values, bed["z_bottom"], bed["z_top"], rho_f,
-                             gravity)
+    grad = measured_gradient(z_slice, pressure, bed["z_bottom"], bed["z_top"], rho_f, gravity)
     darcy = darcy_velocity(z_slice, run["superficial_velocity"].values, bed["z_bottom"], bed["z_top"])
 
     sigma += 0.0  # no negative zeros in the file
-    volumes = 4.0 / 3.0 * np.pi * radius**3
     uniform = bool(np.all(rho_s == rho_s[0]))
     rho_s_mean = float(rho_s[0]) if uniform else float((rho_s * volumes).sum() / volumes.sum())
     z_top0 = bed["z_top"][0]
@@ -216,11 +346,27 @@ def analyse_run(run: xr.Dataset, n_layers: int = 5) -> xr.Dataset:
     ds = xr.Dataset(
         {
             "effective_stress_zz": var(("layer", "time"), sigma[:, :, 2], "Pa",
-                                       "vertical effective stress (Love-Weber sigma_zz, "
+                                       "vertical effective stress (Love-Weber sigma_zz with a slab weight, "
                                        "compression positive)"),
             "stress": var(("layer", "time", "component"), sigma, "Pa",
-                          "layer-averaged Love-Weber stress tensor from contact forces, symmetrised, "
-                          "compression positive"),
+                          "layer-averaged Love-Weber stress tensor from contact forces (slab weight), "
+                          "symmetrised, compression positive"),
+            "love_weber_zz_by_centre": var(("layer", "time"), by_centre + 0.0, "Pa",
+                                           "Love-Weber sigma_zz summed over the grains with centres in the "
+                                           "layer, over the layer volume (for comparison)"),
+            "terzaghi_stress_zz": var(("layer", "time"), weight_above - pore + 0.0, "Pa",
+                                      "Terzaghi effective stress of the actual specimen: buoyant weight of "
+                                      "solid above minus excess pore pressure, layer mean"),
+            "buoyant_weight_above": var(("layer", "time"), weight_above, "Pa",
+                                        "buoyant weight of the solid above, per area, layer mean"),
+            "excess_pore_pressure": var(("layer", "time"), pore + 0.0, "Pa",
+                                        "excess pore pressure relative to the top of the highest grain, "
+                                        "layer mean"),
+            "seepage_force_above": var(("layer", "time"), seepage_above + 0.0, "Pa",
+                                       "vertical hydrodynamic force on the grains with centres above, per "
+                                       "area, layer mean"),
+            "layer_displacement": var(("layer", "time"), shift, "m",
+                                      "mean vertical displacement of the layer's grains (the slab follows)"),
             "layer_depth": var(("layer",), z_top0 - 0.5 * (layer_top + layer_bottom), "m",
                                "depth of the layer centre below the initial bed surface"),
             "layer_top": var(("layer",), layer_top, "m", "height of the layer top (initial specimen)"),
@@ -247,7 +393,12 @@ def analyse_run(run: xr.Dataset, n_layers: int = 5) -> xr.Dataset:
     )
     ds.attrs.update(
         n_layers=n_layers,
-        layer_assignment="particle centre height at the first output time; membership fixed",
+        layer_assignment=("particle centre height at the first output time; membership fixed; the layer "
+                          "slab moves with its grains' mean vertical displacement"),
+        stress_estimator=("Love-Weber with a slab weight: each branch segment counts with the fraction of "
+                          "its z extent inside the layer slab (Goldhirsch 2010; analysis/stress.py)"),
+        terzaghi_definition=("sigma' = buoyant weight of solid above z per area (exact caps) - excess pore "
+                             "pressure u(z) - u(top of highest grain), both layer means"),
         bed_definition=("bed surface/bottom: highest/lowest height where the solid fraction of a "
                         "one-diameter slab is half the bulk value (analysis/bed.py)"),
         porosity_definition=("1 - solid fraction between one diameter above the bed bottom and one below "

@@ -5,7 +5,9 @@ floor ``z = 0``, in static equilibrium under buoyancy-reduced gravity: the conta
 and ``k+1`` carries the buoyant weight of the ``n - k - 1`` spheres above it, the floor carries ``n``
 weights. Optionally every horizontal x-neighbour pair is squeezed by a force ``P`` (across the periodic
 seam, or against the side walls when x is walled). The excess pressure is linear,
-``p(z) = i rho_f g (H - z)``, so the measured gradient is ``i`` exactly.
+``p(z) = i rho_f g (H - z)``, so the measured gradient is ``i`` exactly, and each sphere carries the
+matching seepage force ``i rho_f g d^3`` upward (its share ``d^3`` of the bed volume, Terzaghi's seepage
+force ``i gamma_w`` per unit volume).
 """
 
 from __future__ import annotations
@@ -110,6 +112,8 @@ def make_sc_run(
 
     time = np.linspace(0.0, 0.5 * (nt - 1), nt)
     npart = pos.shape[0]
+    seepage = np.zeros((nt, npart, 3))
+    seepage[:, :, 2] = gradient[:, None] * rho_f * g * d**3
     A = lambda units, long_name: {"units": units, "long_name": long_name}
     ds = xr.Dataset(
         {
@@ -119,7 +123,7 @@ def make_sc_run(
                          A("m s-1", "particle velocity")),
             "angular_velocity": (("time", "particle", "axis"), np.zeros((nt, npart, 3)),
                                  A("rad s-1", "particle angular velocity")),
-            "hydrodynamic_force": (("time", "particle", "axis"), np.zeros((nt, npart, 3)),
+            "hydrodynamic_force": (("time", "particle", "axis"), seepage,
                                    A("N", "hydrodynamic force on the particle")),
             "radius": (("particle",), np.full(npart, d / 2), A("m", "particle radius")),
             "particle_density": (("particle",), np.full(npart, rho_s), A("kg m-3", "particle density")),

@@ -46,9 +46,18 @@ def test_sweep_contract(sweep_path):
             "measured_gradient": ("gradient", "time"),
             "darcy_velocity": ("gradient", "time"),
             "porosity": ("gradient", "time"),
+            # Terzaghi on the actual specimen and the checks behind it (analysis/stress.py)
+            "terzaghi_stress_zz": ("gradient", "layer", "time"),
+            "buoyant_weight_above": ("gradient", "layer", "time"),
+            "excess_pore_pressure": ("gradient", "layer", "time"),
+            "seepage_force_above": ("gradient", "layer", "time"),
+            "love_weber_zz_by_centre": ("gradient", "layer", "time"),
+            "layer_displacement": ("gradient", "layer", "time"),
         }
         units = {"effective_stress_zz": "Pa", "layer_depth": "m", "bed_height": "m", "measured_gradient": "1",
-                 "darcy_velocity": "m s-1", "porosity": "1"}
+                 "darcy_velocity": "m s-1", "porosity": "1", "terzaghi_stress_zz": "Pa",
+                 "buoyant_weight_above": "Pa", "excess_pore_pressure": "Pa", "seepage_force_above": "Pa",
+                 "love_weber_zz_by_centre": "Pa", "layer_displacement": "m"}
         for name, d in dims.items():
             assert ds[name].dims == d, name
             assert ds[name].attrs["units"] == units[name], name

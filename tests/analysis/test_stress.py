@@ -186,3 +186,71 @@ def test_run_file_missing_contract_variable_refused(sc_run_factory):
     del ds.attrs["fluid_viscosity"]
     with pytest.raises(ValueError, match="fluid_viscosity"):
         analyse_run(ds, 5)
+
+
+# ----------------------------------------------------------------------------------------------------
+# slab weight: layers that cut through grains (the default sweep's layers are about one grain thick)
+# ----------------------------------------------------------------------------------------------------
+def test_slab_fraction_by_hand():
+    from analysis.stress import slab_fraction
+
+    # segments [0, 1] and [1, 0] against the slab [0.25, 0.5): a quarter each; outside: 0; inside: 1
+    np.testing.assert_allclose(slab_fraction([0.0, 1.0, 2.0, 0.3], [1.0, 0.0, 3.0, 0.4], 0.25, 0.5),
+                               [0.25, 0.25, 0.0, 1.0], rtol=ROUND_OFF)
+    # a horizontal segment counts wholly in the slab that holds its height, once over adjacent slabs
+    assert slab_fraction([0.5], [0.5], 0.25, 0.5)[0] == 0.0
+    assert slab_fraction([0.5], [0.5], 0.5, 0.75)[0] == 1.0
+
+
+@pytest.mark.parametrize("n_layers", [3, 4, 7])
+def test_layers_cutting_grains_give_the_slab_mean_of_the_weight_above(sc_run_factory, n_layers):
+    """10 levels in 3, 4 or 7 layers: layer bounds cut through spheres. In static equilibrium the branches
+    crossing the plane z carry the buoyant weight of the spheres with centres above z, sigma(z) =
+    (W / d^2) #{k: (k + 1/2) d > z} in each column, so the slab-weighted Love–Weber stress must equal the
+    slab mean of that staircase exactly (Goldhirsch 2010, slab kernel). The plain sum over the centres
+    in the layer does not (it integrates each sphere over its whole height but divides by the slab):
+    that is the error the slab weight removes."""
+    run = sc_run_factory(m=3, n=10, load=(1.0,), gradient=(0.0,), darcy=(0.0,))
+    ds = analyse_run(run.ds, n_layers=n_layers)
+    lo, hi = ds.layer_bottom.values, ds.layer_top.values
+    centres = (np.arange(run.n) + 0.5) * run.d
+    exact = np.array([run.weight / run.d**2 * np.clip((centres - a) / (b - a), 0.0, 1.0).sum()
+                      for a, b in zip(lo, hi, strict=True)])
+    np.testing.assert_allclose(ds.effective_stress_zz.values[:, 0], exact, rtol=1e-12)
+    by_centre = ds.love_weber_zz_by_centre.values[:, 0]
+    assert np.max(np.abs(by_centre / exact - 1.0)) > 0.03
+
+
+def test_terzaghi_on_the_specimen_of_a_simple_cubic_stack(sc_run_factory):
+    """SC stack, linear excess pressure p = i gamma_w (H - z), seepage force i gamma_w d^3 per sphere:
+    buoyant weight of solid above (exact caps) = the hand sum of the weight above, excess pore pressure
+    = i gamma_w z at the layer centres, Terzaghi sigma' = their difference, and the seepage force on the
+    spheres above equals the pore-pressure drop (all exact for whole levels per layer)."""
+    gradient = np.array([0.0, 0.5, 1.0])
+    run = sc_run_factory(m=3, n=10, load=(1.0, 1.0, 1.0), gradient=gradient, darcy=(0.0, 1e-3, 2e-3))
+    ds = analyse_run(run.ds, n_layers=5)
+    weight = expected_sc_sigma_zz(run, 5)
+    gamma_w = 1000.0 * 9.81
+    for t, i in enumerate(gradient):
+        u = i * gamma_w * ds.layer_depth.values
+        np.testing.assert_allclose(ds.buoyant_weight_above.values[:, t], weight, rtol=1e-12)
+        np.testing.assert_allclose(ds.excess_pore_pressure.values[:, t], u, rtol=1e-9, atol=1e-9)
+        np.testing.assert_allclose(ds.seepage_force_above.values[:, t], u, rtol=1e-12, atol=1e-12)
+        np.testing.assert_allclose(ds.terzaghi_stress_zz.values[:, t], weight - u, rtol=1e-9, atol=1e-9)
+    for name in ("terzaghi_stress_zz", "buoyant_weight_above", "excess_pore_pressure", "seepage_force_above",
+                 "love_weber_zz_by_centre", "layer_displacement"):
+        assert ds[name].attrs["units"] in ("Pa", "m") and ds[name].attrs["long_name"], name
+
+
+def test_slab_follows_a_lifted_layer(sc_run_factory):
+    """Every sphere lifted by the same 3 mm (a plug): the slabs move with their grains, so the stresses
+    are those of the unlifted stack."""
+    run = sc_run_factory(m=3, n=10, load=(1.0, 1.0), gradient=(0.0, 0.0), darcy=(0.0, 0.0))
+    ds = run.ds.copy(deep=True)
+    ds["position"].values[1, :, 2] += 0.003
+    n_contact0 = int(ds.contact_count.values[0])
+    ds["contact_point"].values[n_contact0:, 2] += 0.003
+    out = analyse_run(ds, n_layers=5)
+    np.testing.assert_allclose(out.layer_displacement.values[:, 1], 0.003, rtol=1e-12)
+    np.testing.assert_allclose(out.effective_stress_zz.values[:, 1], out.effective_stress_zz.values[:, 0],
+                               rtol=1e-12)
