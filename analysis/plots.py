@@ -3,11 +3,14 @@
 * ``bed_height.png`` — bed height against time for each gradient (the paper's Fig. 5);
 * ``stress_profile.png`` — layer effective stress against depth at one time, with Terzaghi's
   line ``sigma'_zz(z) = (i_c - i) gamma_w z`` (``gamma_w = rho_f g``; the buoyant unit weight is
-  ``gamma' = (Gs - 1)(1 - n) gamma_w = i_c gamma_w``), clipped at zero (the paper's Fig. 6);
+  ``gamma' = (Gs - 1)(1 - n) gamma_w = i_c gamma_w``), clipped at zero (the paper's Fig. 6), and
+  Terzaghi's principle on the actual specimen (``terzaghi_stress_zz``, crosses, clipped at zero);
 * ``stress_vs_gradient.png`` — ``sigma'_zz / (gamma' z)`` per layer against i, with ``1 - i/i_c`` and i_c;
 * ``expansion_vs_gradient.png`` — ``H(t)/H(0) - 1`` against i;
 * ``gradient_and_darcy.png`` — measured gradient and Darcy velocity against time (run diagnostics);
-* ``report.md`` — the numbers behind the figures.
+* ``report.md`` — the numbers behind the figures and the physics floors of issue 6 item 5
+  (:mod:`analysis.floors`): per layer the stress against Terzaghi on the specimen (the floor, 15 %) and
+  against the line, the bed expansion, and the solver check seepage force = pore-pressure drop.
 
 CLI: ``python -m analysis.plots results/sweep.nc --outdir results/plots [--time 10]`` (default time:
 the last output).
@@ -72,6 +75,7 @@ def make_plots(sweep: xr.Dataset, outdir: str | os.PathLike, time: float | None 
     t_k = t[k]
     H = np.asarray(sweep["bed_height"].values, dtype=float)
     sigma = np.asarray(sweep["effective_stress_zz"].values, dtype=float)
+    terzaghi = np.asarray(sweep["terzaghi_stress_zz"].values, dtype=float)
     cmap = _GRADIENT_CMAP
     norm = Normalize(vmin=g.min(), vmax=g.max() if g.max() > g.min() else g.min() + 1.0)
     paths = []
@@ -96,7 +100,9 @@ def make_plots(sweep: xr.Dataset, outdir: str | os.PathLike, time: float | None 
         c = cmap(norm(gi))
         ax.plot(sigma[n, :, k], 100 * depth, "o-", color=c, lw=1.6, ms=6, label=f"i = {gi:.3g}")
         ax.plot(np.maximum(0.0, (i_c - gi) * gamma_w * z_line), 100 * z_line, "--", color=c, lw=1.0)
+        ax.plot(np.maximum(0.0, terzaghi[n, :, k]), 100 * depth, "x", color=c, ms=8, mew=1.8)
     ax.plot([], [], "k--", lw=1.0, label=r"Terzaghi $(i_c - i)\,\gamma_w z$")
+    ax.plot([], [], "kx", ms=8, mew=1.8, label=r"Terzaghi on the specimen $\sigma_v - u$")
     ax.invert_yaxis()
     ax.set_xlabel(r"vertical effective stress $\sigma'_{zz}$ [Pa]")
     ax.set_ylabel("depth below initial bed surface z [cm]")
@@ -173,8 +179,26 @@ def _save(fig, path: Path) -> Path:
 
 
 def _report(sweep, path: Path, k: int, i_c: float, gamma_w: float, expansion: np.ndarray) -> Path:
+    from analysis.floors import (
+        ABOVE_FRACTION,
+        BELOW_FRACTION,
+        MAX_RESIDUAL_STRESS,
+        TERZAGHI_TOLERANCE,
+        evaluate,
+    )
+
     t_k = float(sweep["time"].values[k])
-    depth = sweep["layer_depth"].values
+    layers = [int(layer) for layer in sweep["layer"].values]
+    rows = evaluate(sweep, t_k)
+    seep = sweep["seepage_force_above"].values[:, :, k]
+    pore = sweep["excess_pore_pressure"].values[:, :, k]
+    by_centre = sweep["love_weber_zz_by_centre"].values[:, :, k]
+    cols = " | ".join(f"L{layer}" for layer in layers)
+    sep = "|" + "---|" * (2 + len(layers))
+
+    def fmt(values):
+        return " | ".join("-" if not np.isfinite(v) else f"{v:.3f}" for v in values)
+
     lines = [
         "# Sand-boiling sweep",
         "",
@@ -182,24 +206,54 @@ def _report(sweep, path: Path, k: int, i_c: float, gamma_w: float, expansion: np
         f"- initial porosity n0 = {float(sweep.attrs['porosity_initial']):.4f}; "
         f"particle density {float(sweep.attrs['particle_density']):.6g} kg/m3; "
         f"fluid density {float(sweep.attrs['fluid_density']):.6g} kg/m3",
-        f"- values at t = {t_k:.4g} s; Terzaghi sigma' = max(0, (i_c - i) gamma_w z), gamma_w = "
-        f"{gamma_w:.6g} Pa/m",
+        f"- values at t = {t_k:.4g} s; gamma_w = {gamma_w:.6g} Pa/m; layers L1 (top) ... L{layers[-1]}",
         "",
-        "| i | measured i | Darcy q [m/s] | H/H0 - 1 [%] | "
-        + " | ".join(f"layer {int(layer)} sigma'/Terzaghi" for layer in sweep["layer"].values) + " |",
-        "|" + "---|" * (4 + depth.size),
+        "## Physics floors (issue 6 item 5; analysis/floors.py)",
+        "",
+        f"Below i_c (i <= {BELOW_FRACTION} i_c = {BELOW_FRACTION * i_c:.4f}): |H/H0 - 1| < 0.5 % and every "
+        f"layer's sigma'_zz within {100 * TERZAGHI_TOLERANCE:.0f} % of Terzaghi's principle on the actual "
+        "specimen, sigma'_T = (buoyant weight of the solid above) - (excess pore pressure), layer means. "
+        f"Above i_c (i >= {ABOVE_FRACTION} i_c = {ABOVE_FRACTION * i_c:.4f}): H/H0 - 1 >= 2 % and the "
+        f"bed-mean sigma'_zz at most {100 * MAX_RESIDUAL_STRESS:.0f} % of its value without flow "
+        "(sum gamma' z).",
+        "",
+        "| i | i / i_c | measured i | Darcy q [m/s] | H/H0 - 1 [%] | regime | floor |",
+        "|---|---|---|---|---|---|---|",
     ]
-    for n, gi in enumerate(sweep["gradient"].values):
-        ratios = []
-        for m in range(depth.size):
-            theory = max(0.0, (i_c - gi) * gamma_w * depth[m])
-            s = float(sweep["effective_stress_zz"].values[n, m, k])
-            ratios.append(f"{s / theory:.3f}" if theory > 0 else f"{s:.3g} Pa (theory 0)")
+    for n, r in enumerate(rows):
+        verdict = "met" if r.ok else "NOT MET: " + "; ".join(r.failures)
+        verdict = "-" if r.regime == "transition" else verdict
+        measured = float(sweep["measured_gradient"].values[n, k])
         lines.append(
-            f"| {gi:.4g} | {float(sweep['measured_gradient'].values[n, k]):.4f} | "
-            f"{float(sweep['darcy_velocity'].values[n, k]):.4g} | {100 * expansion[n]:.3f} | "
-            + " | ".join(ratios) + " |"
+            f"| {r.gradient:.4g} | {r.gradient / i_c:.3f} | {measured:.4f} "
+            f"| {float(sweep['darcy_velocity'].values[n, k]):.4g} | {100 * expansion[n]:.3f} | {r.regime} "
+            f"| {verdict} |"
         )
+    lines += ["", "sigma'_zz / Terzaghi on the specimen (the floor: 1 +- 0.15 below i_c):", "",
+              f"| i | regime | {cols} |", sep]
+    lines += [f"| {r.gradient:.4g} | {r.regime} | {fmt(r.ratio_terzaghi)} |"
+              for r in rows if r.regime != "above"]
+    lines += ["", "sigma'_zz / Terzaghi's line (i_c - i) gamma_w z (uniform porosity and gradient; not the "
+              "floor: the loose surface zone of a bed a few grains deep carries little head loss):", "",
+              f"| i | regime | {cols} |", sep]
+    lines += [f"| {r.gradient:.4g} | {r.regime} | {fmt(r.ratio_line)} |" for r in rows if r.regime != "above"]
+    lines += ["", "sigma'_zz / gamma' z (its value without flow; Terzaghi: 0 above i_c), and [Pa]:", "",
+              f"| i | regime | {cols} | sigma' [Pa] L1 ... |", "|" + "---|" * (3 + len(layers))]
+    lines += [f"| {r.gradient:.4g} | {r.regime} | {fmt(r.stress / r.at_rest)} | "
+              + ", ".join(f"{x:.1f}" for x in r.stress) + " |" for r in rows]
+    lines += ["", "Checks behind the comparison:", "",
+              "Seepage force on the grains above (DEM hydrodynamic force) / excess pore-pressure drop "
+              "(fluid), layer means — 1 where the seepage force is distributed as the pressure gradient:", "",
+              f"| i | {cols} |", "|" + "---|" * (1 + len(layers))]
+    for n, r in enumerate(rows):
+        if r.gradient > 0:
+            lines.append(f"| {r.gradient:.4g} | {fmt(seep[n] / pore[n])} |")
+    lines += ["", "Plain Love–Weber sum over the grains with centres in the layer / Terzaghi on the specimen "
+              "(the estimator the slab weight replaces; analysis/stress.py):", "",
+              f"| i | {cols} |", "|" + "---|" * (1 + len(layers))]
+    for n, r in enumerate(rows):
+        if r.regime == "below":
+            lines.append(f"| {r.gradient:.4g} | {fmt(by_centre[n] / r.terzaghi)} |")
     return _atomic(path, lambda tmp: tmp.write_text("\n".join(lines) + "\n"))
 
 
