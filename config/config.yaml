@@ -51,9 +51,14 @@ column:
   duration_s: 0.6
   output_interval_s: 0.02
 analysis:
+  # five equal layers of a bed 5.4 grains deep: each layer is about one grain thick, so the stress is
+  # Love-Weber with a slab weight (analysis/stress.py) and compared with Terzaghi's principle on the
+  # actual specimen (measured solid above and pore pressure); `python -m analysis.floors
+  # results/sweep.nc --time 0.2` and results/plots/report.md state the issue's floors per layer
   layers: 5
   # the seepage flow is established within ~0.05 s (scaled viscosity); above i_c the bed lifts off
-  # as a plug and, after ~0.3 s at the largest gradient, reaches the DEM lid below the top face
+  # as a plug and, after ~0.3-0.45 s, reaches the DEM lid below the top face, so the profile is taken
+  # before that (a snapshot: averaging 0.1-0.3 s changes the below-i_c layer ratios by < 1 %)
   profile_time_s: 0.2
 threads:
   pack: 2

@@ -8,18 +8,14 @@ the solver's ``run`` command is in the package.
 
 from __future__ import annotations
 
-import importlib.util
 import json
 import os
-import subprocess
-import sys
 from pathlib import Path
 
 import nbformat
 import numpy as np
 import pytest
 import xarray as xr
-import yaml
 from nbclient import NotebookClient
 
 from solver.io.netcdf import write_netcdf_atomic
@@ -60,44 +56,6 @@ def synthetic_sweep(path: Path) -> xr.Dataset:
     )
     write_netcdf_atomic(ds, path, config={"synthetic": "tests/workflow/test_notebook.py"})
     return ds
-
-
-# the modules the Snakefile's rules run (python -m ...)
-PIPELINE_MODULES = ("solver.warmup", "solver.coupling.run", "analysis.stress", "analysis.collect",
-                    "analysis.plots")
-
-
-def pipeline_missing() -> list[str]:
-    """The pipeline modules not (yet) in the package; [] once `snakemake` can run the sweep."""
-    missing = [m for m in PIPELINE_MODULES if importlib.util.find_spec(m) is None]
-    if "solver.coupling.run" not in missing and not hasattr(importlib.import_module("solver.coupling.run"),
-                                                            "run_scene"):
-        missing.append("solver.coupling.run.run_scene")
-    return missing
-
-
-def tiny_sweep_local(tmp_path_factory) -> Path:
-    """results/sweep.nc of the tiny config run locally with -j2 (once per test session, shared by path)."""
-    missing = pipeline_missing()
-    if missing:
-        pytest.skip(f"the tiny pipeline cannot run yet: {', '.join(missing)} not in the package")
-    base = tmp_path_factory.getbasetemp() / "tiny_local"
-    sweep = base / "results" / "sweep.nc"
-    if sweep.exists():
-        return sweep
-    base.mkdir(exist_ok=True)
-    cfg = yaml.safe_load((ROOT / "config" / "tiny.yaml").read_text())
-    cfg["output_dir"] = str(base / "results")
-    (base / "tiny.yaml").write_text(yaml.safe_dump(cfg))
-    proc = subprocess.run(
-        [sys.executable, "-m", "snakemake", "-j2", "-s", str(ROOT / "Snakefile"), "-d", str(base),
-         "--configfile", str(base / "tiny.yaml")],
-        capture_output=True, text=True, timeout=900, check=False,
-    )
-    if proc.returncode != 0 or not sweep.exists():
-        pytest.fail(f"local tiny sweep failed (exit {proc.returncode}):\n{proc.stdout[-3000:]}\n"
-                    f"{proc.stderr[-3000:]}")
-    return sweep
 
 
 def run_notebook(sweep: Path, workdir: Path, monkeypatch) -> tuple[nbformat.NotebookNode, dict]:
@@ -145,8 +103,8 @@ def test_notebook_on_synthetic_sweep_finds_terzaghis_loss_of_support(tmp_path, m
         assert row["loss_of_support_gradient"] == pytest.approx(0.9 * i_c, rel=1e-6)
 
 
-def test_notebook_on_the_tiny_sweep_output(tmp_path_factory, tmp_path, monkeypatch):
-    sweep = tiny_sweep_local(tmp_path_factory)
+def test_notebook_on_the_tiny_sweep_output(tiny_sweep, tmp_path, monkeypatch):
+    sweep = tiny_sweep.sweep
     # run from notebooks/-like folder with a relative path, as a user in Jupyter would
     work = sweep.parents[1] / "notebooks"
     work.mkdir(exist_ok=True)

@@ -21,22 +21,10 @@ import yaml
 ROOT = Path(__file__).parents[2]
 
 
-@pytest.fixture(scope="module")
-def tiny(tmp_path_factory):
-    """The tiny sweep run locally with -j2, once per session: the same folder and command as
-    tests/workflow/test_notebook.py and test_slurm.py, so the three share one run."""
-    base = tmp_path_factory.getbasetemp() / "tiny_local"
-    cfg = yaml.safe_load((ROOT / "config/tiny.yaml").read_text())
-    cfg["output_dir"] = str(base / "results")
-    cfgfile = base / "tiny.yaml"
-    cmd = [sys.executable, "-m", "snakemake", "-s", str(ROOT / "Snakefile"), "-d", str(base),
-           "--configfile", str(cfgfile)]
-    if not (base / "results" / "sweep.nc").exists():
-        base.mkdir(parents=True, exist_ok=True)
-        cfgfile.write_text(yaml.safe_dump(cfg))
-        r = subprocess.run([*cmd, "-j2"], cwd=base, capture_output=True, text=True, timeout=900)
-        assert r.returncode == 0, r.stdout[-4000:] + r.stderr[-4000:]
-    return {"cfg": cfg, "cmd": cmd, "base": base, "out": Path(cfg["output_dir"])}
+@pytest.fixture
+def tiny(tiny_sweep):
+    """The session's tiny sweep (tests/workflow/conftest.py), as the dict these tests read."""
+    return {"cfg": tiny_sweep.cfg, "cmd": tiny_sweep.cmd, "base": tiny_sweep.base, "out": tiny_sweep.out}
 
 
 def test_tiny_sweep_produces_the_contract(tiny):

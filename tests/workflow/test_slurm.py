@@ -12,7 +12,6 @@ real cluster keeps the plugin's defaults (sacct, the user's account).
 
 from __future__ import annotations
 
-import importlib.util
 import re
 import shutil
 import subprocess
@@ -23,16 +22,12 @@ from pathlib import Path
 import numpy as np
 import pytest
 import xarray as xr
-import yaml
 
 ROOT = Path(__file__).parents[2]
 PROFILE = ROOT / "profiles" / "slurm"
 # options of this test cluster only (see the module docstring)
 TEST_CLUSTER_OPTIONS = ["--slurm-status-command", "squeue", "--slurm-init-seconds-before-status-checks", "2",
                         "--slurm-no-account", "--latency-wait", "5"]
-# the modules the Snakefile's rules run (python -m ...)
-PIPELINE_MODULES = ("solver.warmup", "solver.coupling.run", "analysis.stress", "analysis.collect",
-                    "analysis.plots")
 # global attributes that record where and when a file was made, not what it holds
 PROVENANCE_ATTRS = ("created", "config_json", "config_sha256", "code_version", "run_config_sha256",
                     "run_code_version", "stress_code_version")
@@ -103,42 +98,10 @@ def test_profile_resources_reach_slurm_and_runtime_grows_with_attempt(tmp_path):
     assert slurm_job_field(second, "NumCPUs") == "2"
 
 
-def pipeline_missing() -> list[str]:
-    missing = [m for m in PIPELINE_MODULES if importlib.util.find_spec(m) is None]
-    if "solver.coupling.run" not in missing and not hasattr(importlib.import_module("solver.coupling.run"),
-                                                            "run_scene"):
-        missing.append("solver.coupling.run.run_scene")
-    return missing
-
-
-def tiny_config(base: Path) -> Path:
-    cfg = yaml.safe_load((ROOT / "config" / "tiny.yaml").read_text())
-    cfg["output_dir"] = str(base / "results")
-    base.mkdir(parents=True, exist_ok=True)
-    path = base / "tiny.yaml"
-    path.write_text(yaml.safe_dump(cfg))
-    return path
-
-
-def tiny_sweep_local(tmp_path_factory) -> Path:
-    """The tiny sweep run locally with -j2, once per session (tests/workflow/test_notebook.py shares it)."""
-    base = tmp_path_factory.getbasetemp() / "tiny_local"
-    sweep = base / "results" / "sweep.nc"
-    if not sweep.exists():
-        cfg = tiny_config(base)
-        proc = snakemake("-j2", "-s", str(ROOT / "Snakefile"), "-d", str(base), "--configfile", str(cfg),
-                         cwd=base)
-        assert proc.returncode == 0 and sweep.exists(), proc.stdout[-3000:] + proc.stderr[-3000:]
-    return sweep
-
-
-def test_tiny_sweep_through_slurm_equals_the_local_run(tmp_path_factory):
-    missing = pipeline_missing()
-    if missing:
-        pytest.skip(f"the tiny pipeline cannot run yet: {', '.join(missing)} not in the package")
-    local = tiny_sweep_local(tmp_path_factory)
+def test_tiny_sweep_through_slurm_equals_the_local_run(tiny_sweep, tiny_config_writer, tmp_path_factory):
+    local = tiny_sweep.sweep
     base = tmp_path_factory.mktemp("tiny_slurm")
-    cfg = tiny_config(base)
+    cfg = tiny_config_writer(base)
     proc = snakemake("--executor", "slurm", "--profile", str(PROFILE), *TEST_CLUSTER_OPTIONS,
                      "-s", str(ROOT / "Snakefile"), "-d", str(base), "--configfile", str(cfg), cwd=base)
     assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-5000:]

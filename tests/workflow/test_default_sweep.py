@@ -1,0 +1,50 @@
+"""The default sweep shows the physics (issue 6 item 5): ``snakemake -j2`` on config/config.yaml, fresh,
+in a temporary folder, within 15 minutes on 2 cores, and its ``results/sweep.nc`` meets every floor of
+:mod:`analysis.floors` at ``analysis.profile_time_s``:
+
+* i <= 0.9 i_c: bed height change < 0.5 %, every layer's sigma'_zz within 15 % of Terzaghi's principle
+  on the actual specimen (sigma_v - u with the measured solid and pore pressure);
+* i >= 1.06 i_c: expansion >= 2 %, bed-mean sigma'_zz <= 15 % of its value without flow.
+
+Slow (about 4 minutes on 2 free cores): ``python -m pytest -m slow tests/workflow/test_default_sweep.py``.
+The per-layer ratios are printed (``-s``) as ``python -m analysis.floors results/sweep.nc`` prints them.
+"""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+import xarray as xr
+import yaml
+
+from analysis.floors import evaluate, summary_lines
+
+ROOT = Path(__file__).parents[2]
+WALL_LIMIT_S = 15 * 60  # issue 6 item 5: <= 15 minutes on 2 cores
+
+
+@pytest.mark.slow
+def test_default_sweep_meets_the_physics_floors(tmp_path_factory):
+    base = tmp_path_factory.mktemp("default_sweep")
+    cfg = yaml.safe_load((ROOT / "config" / "config.yaml").read_text())
+    cfg["output_dir"] = str(base / "results")
+    configfile = base / "config.yaml"
+    configfile.write_text(yaml.safe_dump(cfg))
+    start = time.monotonic()
+    proc = subprocess.run([sys.executable, "-m", "snakemake", "-j2", "-s", str(ROOT / "Snakefile"), "-d",
+                           str(base), "--configfile", str(configfile)], cwd=base, capture_output=True,
+                          text=True, timeout=2 * WALL_LIMIT_S, check=False)
+    wall = time.monotonic() - start
+    assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-3000:]
+    with xr.open_dataset(base / "results" / "sweep.nc", decode_times=False) as ds:
+        ds = ds.load()
+    rows = evaluate(ds, cfg["analysis"]["profile_time_s"])
+    report = "\n".join(summary_lines(rows, float(ds.attrs["critical_gradient_theory"])))
+    print(f"default sweep: {wall:.0f} s wall on 2 cores\n{report}")
+    assert {r.regime for r in rows} >= {"below", "above"}, "the default sweep must span i_c"
+    assert all(r.ok for r in rows), report
+    assert wall <= WALL_LIMIT_S, f"the default sweep took {wall:.0f} s (> {WALL_LIMIT_S} s)"
