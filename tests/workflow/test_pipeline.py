@@ -1,7 +1,8 @@
 """The tiny sweep end to end with -j2: contract, rerun is a no-op, a killed seep run resumes.
 
 Issue 6 item 7. The tiny config (config/tiny.yaml) is not a physics result (7 grains per layer); the
-physics floors are checked on the default sweep and reported, not here.
+physics floors are checked on the default sweep (tests/workflow/test_default_sweep.py, slow) and
+reported in its plots/report.md, not here.
 """
 
 from __future__ import annotations
