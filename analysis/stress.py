@@ -16,7 +16,7 @@ layer is a material set of grains that the seepage may lift. At time ``t`` layer
 ``-f`` on ``j``; a wall contact counts for ``i`` only), branches by minimum image on periodic axes. The
 weight ``w_k(p, c)`` is the fraction of the branch segment ``x_p -> x_c`` (its z extent) inside the
 slab: this is the coarse-grained stress with a slab (Heaviside) kernel of Goldhirsch (2010, Granular
-Matter 12:239, eq. 42) and Weinhart et al. (2012, Granular Matter 14:289), the exact discrete form of
+Matter 12:239) and Weinhart et al. (2012, Granular Matter 14:289), the exact discrete form of
 ``(1 / h) int_slab sigma_zz(z) dz`` with ``sigma_zz(z) A`` = the force carried by the branches crossing
 the plane ``z``. A slab that holds every grain gives the plain Love–Weber sum over all particles.
 
@@ -26,8 +26,8 @@ which reaches half a diameter beyond the slab, but divides by the slab volume. W
 one grain thick (the default sweep's bed is 5.4 grains deep) and the packing is layered near the floor,
 the number of centres in a slab is not its volume share: in the default packing layer 4 holds 37
 centres against 25–30 in the others, and at i = 0 (no fluid force, an exactly known static state) the
-centre sum reads 1.20 x the weight above it while the slab weight reads 0.99 (docs: README, "What the
-default sweep shows"). For layers many grains thick the two agree.
+centre sum reads 1.20 x Terzaghi (the weight above, exact) while the slab weight reads 1.00 (README,
+"What the default sweep shows"). For layers many grains thick the two agree.
 
 **Terzaghi on the actual specimen** (Terzaghi's principle ``sigma' = sigma_v - u``), per layer and time,
 as slab means like the stress: ``buoyant_weight_above`` = ``(rho_s - rho_f) g`` x (solid volume above
