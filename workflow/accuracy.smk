@@ -22,7 +22,7 @@ except ValueError as exc:
 
 ACC = "results/accuracy"
 ACCURACY_PARTS = ["drag", "permeability", "poiseuille", "restitution", "stability_lbm_BGK", "stability_lbm_TRT",
-                  "stability_dem"]
+                  "stability_dem", "pressure_channel", "coupled_substeps"]
 
 
 rule accuracy:
@@ -65,14 +65,16 @@ rule accuracy_collect:
 
 
 rule accuracy_solver_limits:
-    """THE limits table of the units module (solver/limits.py loads it; committed, so a fresh clone
-    refuses scenes by the measured map without running this workflow)."""
+    """THE limits table of the units module (solver/limits.py loads it) and the points a scene's accuracy
+    target plans on; committed, so a fresh clone uses the measured map without running this workflow."""
     output:
         "solver/limits_measured.json",
     input:
-        "results/limits_measured.json",
+        measured="results/limits_measured.json",
+        table="results/accuracy.nc",
     shell:
-        "{sys.executable} -m analysis.accuracy solver-limits {input} --out {output}"
+        "{sys.executable} -m analysis.accuracy solver-limits {input.measured} --table {input.table} "
+        "--out {output}"
 
 
 rule accuracy_plots:

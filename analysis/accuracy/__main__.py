@@ -26,6 +26,8 @@ def main(argv=None) -> int:
     c.add_argument("--limits", required=True)
     t = sub.add_parser("solver-limits", help="limits_measured.json -> the table solver/limits.py loads")
     t.add_argument("measured")
+    t.add_argument("--table", default="results/accuracy.nc",
+                   help="accuracy.nc: its target cases' points go to the planner")
     t.add_argument("--out", required=True)
     p = sub.add_parser("plot", help="accuracy.nc -> Pareto chart and stability map")
     p.add_argument("table")
@@ -56,8 +58,9 @@ def main(argv=None) -> int:
         Path(a.limits).write_text(json.dumps(measured_limits(recs, cfg.criteria), indent=1) + "\n")
     elif a.cmd == "solver-limits":
         from analysis.accuracy.limits import solver_table
+        from analysis.accuracy.table import load_table
 
-        table = solver_table(json.loads(Path(a.measured).read_text()))
+        table = solver_table(json.loads(Path(a.measured).read_text()), load_table(a.table))
         Path(a.out).write_text(json.dumps(table, indent=1) + "\n")
     elif a.cmd == "plot":
         from analysis.accuracy.plots import pareto_plot, stability_map

@@ -14,13 +14,23 @@ References
   ``ContactLaw(restitution=e)`` targets; error |e_measured / e - 1|.
 - stability_lbm: 3-D Taylor-Green vortex (Taylor & Green 1937); without forcing its kinetic energy can
   only decay, so growth (> 5 %), a doubled peak velocity, or NaN/Inf marks the run unstable.
+- pressure_channel: a channel between two pressure faces (walls across); the LBM carries pressure as
+  density, so the flux per unit drop changes with drho/rho: the mass flux follows the incompressible
+  law (mu = rho nu), the volume (Darcy) velocity u = m / rho falls by ~ drho / (2 rho), the mean excess
+  density. Error against the same channel at drho/rho = 1e-4 (linear regime), so that it is the error
+  drho causes (Krueger et al. 2017, sec. 4.5).
+- coupled_substeps: a sphere settling onto the floor of a closed box of fluid (the coupled solver,
+  solver.coupling.run.build) at n DEM substeps per LBM step; error = max_t |z(t) - z_ref(t)| / d against
+  the same run at ``reference_substeps`` (self-convergence: no closed form for the lubricated impact).
 - stability_dem: undamped frictionless gas (velocity Verlet on a linear spring is stable for
   omega dt < 2, i.e. dt / t_c < 2 / pi; Allen & Tildesley 1987): energy error max|E - E0| / KE0.
 """
 
 from __future__ import annotations
 
+import functools
 import itertools
+import json
 import math
 import time
 
@@ -35,6 +45,7 @@ __all__ = ["CASES", "ZICK_HOMSY_SC", "grid", "run_case", "run_grid"]
 ZICK_HOMSY_SC = {0.125: 4.292, 0.216: 7.442}  # Zick & Homsy (1982) Table 2, K for simple cubic
 WALLS_Z = {"z-": ("wall", (0.0, 0.0, 0.0)), "z+": ("wall", (0.0, 0.0, 0.0))}
 ENERGY_GROWTH = 1.05  # TGV energy ratio that marks growth
+CS2 = 1.0 / 3.0  # lattice speed of sound squared
 DEM_BLOWUP = 1.0  # DEM energy error (in units of the initial kinetic energy) that marks blow-up
 
 
@@ -228,8 +239,113 @@ def dem_energy(s: dict) -> dict:
             "cell_updates": n * 27, "steps_run": n}
 
 
+def _channel(drho: float, L: int, H: int, tau: float, collision: str):
+    """Steady channel between pressure faces (x) and walls (z): slice means of rho and u_x, steps, wall."""
+    faces = {"x-": ("pressure", 1.0 + drho), "x+": ("pressure", 1.0), **WALLS_Z}
+    fl = Fluid((L, 1, H), collision=collision, tau=tau, precision="float64", faces=faces)
+    x = np.arange(L) + 0.5
+    rho0 = np.broadcast_to((1.0 + drho * (1 - x / L))[:, None, None], (L, 1, H)).copy()
+    fl.set_equilibrium(rho0, (0.0, 0.0, 0.0))
+    fl.step(1)
+    n, u_old, t0 = 1, fl.velocity(), time.perf_counter()
+    while n < 200 * L * H:
+        fl.step(250)
+        n += 250
+        u = fl.velocity()
+        if np.max(np.abs(u - u_old)) <= 1e-11 * np.max(np.abs(u)):
+            break
+        u_old = u
+    wall = time.perf_counter() - t0
+    rho, u = fl.moments()
+    return rho.mean(axis=(1, 2)), u[0].mean(axis=(1, 2)), n, wall
+
+
+@functools.lru_cache(maxsize=8)  # the reference run is shared by every point of the grid
+def _channel_response(drho: float, L: int, H: int, tau: float, collision: str):
+    """(mean Darcy velocity, central pressure gradient) per unit density drop, steps, wall."""
+    rho, ux, n, wall = _channel(drho, L, H, tau, collision)
+    x, c = np.arange(L) + 0.5, slice(L // 4, 3 * L // 4)
+    slope = -np.polyfit(x[c], (rho[c] - 1.0) * CS2, 1)[0]
+    return float(ux.mean()) / drho, float(slope) / drho, n, wall
+
+
+def pressure_channel(s: dict) -> dict:
+    """Darcy velocity and pressure gradient error caused by drho/rho between two pressure faces."""
+    L, H, tau, coll = int(s["length"]), int(s["height"]), float(s["tau"]), s["collision"]
+    q, grad, n, wall = _channel_response(float(s["density_variation"]), L, H, tau, coll)
+    q0, grad0, _, _ = _channel_response(float(s["reference_density_variation"]), L, H, tau, coll)
+    theory = CS2 / L * H * H / (12 * (tau - 0.5) / 3)  # incompressible mean velocity per unit drho
+    return {"error": abs(q / q0 - 1), "error_signed": q / q0 - 1, "gradient_error": abs(grad / grad0 - 1),
+            "predicted_error": float(s["density_variation"]) / 2,
+            "reference_vs_theory": q0 / theory - 1, "wall_s": wall, "cell_updates": n * L * H, "steps": n}
+
+
+def _settling_scene(s: dict, dem_steps_per_contact: float) -> dict:
+    d, nu, cells, box = float(s["diameter_m"]), float(s["viscosity_m2_s"]), float(s["cells_per_diameter"]), 3
+    law = {"kn_n_m": float(s["kn_n_m"]), "kt_n_m": 0.285 * float(s["kn_n_m"]), "restitution": 0.5,
+           "friction": 0.3}
+    wall = {"kind": "wall"}
+    return {"name": "coupled_substeps", "domain": {"size_m": [box * d] * 3, "faces": {
+                f: wall for f in ("x_min", "x_max", "y_min", "y_max", "z_min", "z_max")}},
+            "fluid": {"density_kg_m3": 1000.0, "viscosity_m2_s": nu}, "gravity_m_s2": [0.0, 0.0, -9.81],
+            "particles": {"spheres": [{"centre_m": [box * d / 2, box * d / 2, float(s["drop_diameters"]) * d],
+                                       "diameter_m": d, "density_kg_m3": s["particle_density_kg_m3"]}]},
+            "contact": {"particle_particle": law, "particle_wall": dict(law)},
+            "numerics": {"cells_per_diameter": cells, "collision": "TRT", "tau": float(s["tau"]),
+                         "precision": "float64", "dem_steps_per_contact": dem_steps_per_contact,
+                         "limits": {"min_dem_steps_per_contact": 0.01}},  # the sweep goes below the floor
+            "run": {"duration_s": float(s["duration_s"]), "output_interval_s": float(s["duration_s"])}}
+
+
+def _settle(s: dict, substeps: int):
+    key = json.dumps({k: v for k, v in s.items() if k != "substeps"}, sort_keys=True)
+    return _settle_cached(key, substeps)
+
+
+@functools.lru_cache(maxsize=8)  # the reference run is shared by every point of the grid
+def _settle_cached(key: str, substeps: int):
+    """Height of the sphere after every LBM step at ``substeps`` DEM steps per LBM step."""
+    from solver.config import Scene, validate
+
+    s = json.loads(key)
+    from solver.coupling.run import build
+    from solver.units import derive_numerics
+
+    num = derive_numerics(validate(Scene, _settling_scene(s, 20.0)))
+    tc = min(num.contact_time_pp_s, num.contact_time_pw_s)
+    scene = validate(Scene, _settling_scene(s, (substeps - 0.5) * tc / num.dt_s))  # ceil -> substeps
+    num, _, coupled, particles = build(scene)
+    assert coupled.dem_substeps == substeps, (coupled.dem_substeps, substeps)
+    z, unstable, reason = [], False, ""
+    coupled.step()
+    t0 = time.perf_counter()
+    try:
+        for _ in range(num.lbm_steps - 1):
+            coupled.step()
+            z.append(float(particles.position[0, 2]))
+            if not (math.isfinite(z[-1]) and 0 < z[-1] < scene.domain.size_m[2]):
+                unstable, reason = True, "sphere left the box"
+                break
+    except (ValueError, IndexError, FloatingPointError, RuntimeError) as exc:  # a broken state refused
+        unstable, reason = True, f"solver stopped: {exc}"[:120]
+    wall = time.perf_counter() - t0
+    return np.array(z), unstable, reason, wall, num
+
+
+def coupled_substeps(s: dict) -> dict:
+    """Settling sphere hitting the floor: trajectory error at n DEM substeps per LBM step."""
+    z, unstable, reason, wall, num = _settle(s, int(s["substeps"]))
+    z_ref, *_ = _settle(s, int(s["reference_substeps"]))
+    d = float(s["diameter_m"])
+    err = math.inf if unstable else float(np.max(np.abs(z - z_ref[: len(z)]))) / d
+    return {"error": min(err, 1e30), "unstable": unstable, "reason": reason, "wall_s": wall,
+            "cell_updates": len(z) * int(np.prod(num.grid_shape)), "dem_substeps": int(s["substeps"]),
+            "dem_steps_per_contact": num.dem_steps_per_contact, "rest_height_over_d": z_ref[-1] / d}
+
+
 CASES = {"drag": drag, "permeability": permeability, "poiseuille": poiseuille, "restitution": restitution,
-         "stability_lbm": tgv_stability, "stability_dem": dem_energy}
+         "stability_lbm": tgv_stability, "stability_dem": dem_energy, "pressure_channel": pressure_channel,
+         "coupled_substeps": coupled_substeps}
 # which grid entries are swept (lists) and which are fixed, per case
 _SWEPT = {
     "drag": ["cells_per_diameter", "weighting", "solid_fraction", "precision"],
@@ -238,6 +354,8 @@ _SWEPT = {
     "restitution": ["steps_per_contact"],
     "stability_lbm": ["collision", "tau_minus_half", "velocity"],
     "stability_dem": ["steps_per_contact"],
+    "pressure_channel": ["density_variation"],
+    "coupled_substeps": ["substeps"],
 }
 
 

@@ -95,6 +95,46 @@ class DemStabilityGrid(_Model):
     contact_times: float = Field(400.0, gt=0, description="simulated time in contact times")
 
 
+class PressureChannelGrid(_Model):
+    """Channel of length x height cells between two pressure faces, walls across (TRT: exact walls)."""
+
+    density_variation: list[float] = Field(default=[0.005, 0.01, 0.02, 0.04, 0.08, 0.16], min_length=2)
+    reference_density_variation: float = Field(1e-4, gt=0, lt=1e-3)
+    length: int = Field(64, ge=8)
+    height: int = Field(8, ge=4)
+    tau: float = Field(0.8, gt=0.5, lt=3.0)
+    collision: Collision = "TRT"
+
+    @field_validator("density_variation")
+    @classmethod
+    def _range(cls, v):
+        if min(v) <= 0 or max(v) >= 0.5:
+            raise ValueError(f"density_variation={v}: every value must be in (0, 0.5)")
+        return v
+
+
+class CoupledSubstepsGrid(_Model):
+    """A sphere settling onto the floor of a closed box, the coupled solver at n DEM substeps."""
+
+    substeps: list[int] = Field(default=[1, 2, 3, 5, 10], min_length=1)
+    reference_substeps: int = Field(40, ge=2)
+    diameter_m: float = Field(0.006, gt=0)
+    particle_density_kg_m3: float = Field(1500.0, gt=1000.0)
+    viscosity_m2_s: float = Field(1e-4, gt=0)
+    kn_n_m: float = Field(2e3, gt=0)
+    cells_per_diameter: float = Field(6, ge=3)
+    tau: float = Field(0.8, gt=0.5, lt=3.0)
+    drop_diameters: float = Field(1.5, gt=0.6, lt=2.4, description="release height of the centre, in d")
+    duration_s: float = Field(0.25, gt=0)
+
+    @field_validator("substeps")
+    @classmethod
+    def _positive(cls, v):
+        if min(v) < 1:
+            raise ValueError(f"substeps={v}: need at least 1 DEM step per LBM step")
+        return v
+
+
 class Criteria(_Model):
     """Thresholds that turn the measured map into the refusal limits (solver/limits_measured.json):
     floors below which a scene is refused, not accuracy targets (a scene asks for more with
@@ -113,6 +153,8 @@ class AccuracyConfig(_Model):
     restitution: RestitutionGrid = RestitutionGrid()
     stability_lbm: LbmStabilityGrid = LbmStabilityGrid()
     stability_dem: DemStabilityGrid = DemStabilityGrid()
+    pressure_channel: PressureChannelGrid = PressureChannelGrid()
+    coupled_substeps: CoupledSubstepsGrid = CoupledSubstepsGrid()
     criteria: Criteria = Criteria()
 
 

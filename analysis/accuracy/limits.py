@@ -112,6 +112,12 @@ def measured_limits(records: list[dict], criteria) -> dict:
                                                    for r in chan}
         out["gradient_error_by_density_variation"] = {
             str(r["settings"]["density_variation"]): r["gradient_error"] for r in chan}
+    sub = by.get("coupled_substeps", [])
+    if sub:  # not a limit of the table: the DEM floor (min_dem_steps_per_contact) already covers it
+        out["coupled_error_by_dem_substeps"] = {
+            str(r["settings"]["substeps"]): {"error": r["error"], "unstable": r["unstable"],
+                                             "dem_steps_per_contact": r.get("dem_steps_per_contact")}
+            for r in sub}
     return out
 
 
@@ -126,8 +132,13 @@ MEASURED_BY = {
 }
 
 
-def solver_table(measured: dict) -> dict:
-    """The table solver/limits.py loads: ``{"limits": {name: {"value", "source"}}}`` for every limit."""
+def solver_table(measured: dict, records: list[dict] = ()) -> dict:
+    """The table solver/limits.py loads: ``{"limits": {name: {"value", "source"}}}`` for every limit,
+    and ``planner_points``: the measured points of the cases a scene's accuracy target plans on."""
+    from analysis.accuracy.plan import TARGET_CASES
+
+    keys = ("case", "settings", "error", "wall_s", "cell_updates", "unstable")
+    points = [{k: r[k] for k in keys} for r in records if r["case"] in TARGET_CASES.values()]
     crit = measured["criteria"]
     table = {}
     for name, lit in LITERATURE.as_dict().items():
@@ -137,4 +148,4 @@ def solver_table(measured: dict) -> dict:
         else:
             table[name] = {"value": lit, "source": "literature (solver/limits.py docstring)"}
     return {"generated_by": "snakemake -j2 accuracy (workflow/accuracy.smk, rule accuracy_solver_limits)",
-            "criteria": crit, "limits": table}
+            "criteria": crit, "limits": table, "planner_points": points}

@@ -53,7 +53,8 @@ def pareto_plot(records, path):
 
 
 def stability_map(records, path):
-    fig, axes = plt.subplots(1, 3, figsize=(12, 3.6))
+    fig, axes = plt.subplots(2, 3, figsize=(12, 7.2))
+    axes = axes.ravel()
     for ax, coll in zip(axes[:2], ("BGK", "TRT"), strict=True):
         runs = [r for r in records if r["case"] == "stability_lbm" and r["settings"]["collision"] == coll]
         styles = ((False, "o", "tab:green", "stable"), (True, "x", "tab:red", "unstable"))
@@ -86,6 +87,58 @@ def stability_map(records, path):
         ax.set_ylabel("energy error max|E-E0|/KE0")
         ax.set_title("DEM elastic gas", fontsize=9)
         ax.legend(fontsize=7)
+    _density_panel(axes[3], [r for r in records if r["case"] == "pressure_channel"])
+    _substeps_panel(axes[4], [r for r in records if r["case"] == "coupled_substeps"])
+    axes[5].axis("off")
     fig.tight_layout()
     fig.savefig(path, dpi=70)
     plt.close(fig)
+
+
+def _density_panel(ax, runs):
+    """Error caused by drho/rho between two pressure faces, with the table's limit."""
+    from solver.limits import LIMITS
+
+    runs = sorted(runs, key=lambda r: r["settings"]["density_variation"])
+    if not runs:
+        ax.axis("off")
+        return
+    x = np.array([r["settings"]["density_variation"] for r in runs])
+    ax.plot(x, [r["error"] for r in runs], "o-", label="Darcy velocity error")
+    ax.plot(x, [max(r["gradient_error"], 1e-7) for r in runs], "s-", label="pressure gradient error")
+    ax.plot(x, x / 2, "k:", lw=0.8, label="drho / (2 rho) (mean excess density)")
+    ax.axvline(LIMITS.max_density_variation, c="tab:red", ls="--", lw=0.8, label="max_density_variation")
+    ax.set_xscale("log")
+    ax.set_yscale("log")
+    ax.set_xlabel("imposed drho/rho (pressure drop / (rho c_s^2))")
+    ax.set_ylabel("relative error vs drho/rho -> 0")
+    s = runs[0]["settings"]
+    shape = f"{s['length']}x{s['height']}, {s['collision']}"
+    ax.set_title(f"channel between pressure faces ({shape})", fontsize=9)
+    ax.legend(fontsize=7)
+
+
+def _substeps_panel(ax, runs):
+    """Coupled trajectory error against DEM substeps per LBM step."""
+    runs = sorted(runs, key=lambda r: r["settings"]["substeps"])
+    if not runs:
+        ax.axis("off")
+        return
+    n = np.array([r["settings"]["substeps"] for r in runs])
+    e = np.array([min(max(r["error"], 1e-7), 1e3) for r in runs])
+    bad = np.array([r["unstable"] for r in runs])
+    ax.plot(n, e, "k-", lw=0.8)
+    ax.scatter(n[~bad], e[~bad], c="tab:green", label="stable")
+    ax.scatter(n[bad], e[bad], c="tab:red", marker="x", label="blew up")
+    for r in runs:
+        ax.annotate(f"{r['dem_steps_per_contact']:.2g}", (r["settings"]["substeps"], max(r["error"], 1e-7)),
+                    fontsize=6, xytext=(3, 3), textcoords="offset points")
+    ax.set_xscale("log")
+    ax.set_yscale("log")
+    ax.xaxis.set_minor_formatter(NullFormatter())
+    ax.set_xticks(n, [str(k) for k in n])
+    ax.set_xlabel("DEM substeps per LBM step (labels: steps per contact time)")
+    ax.set_ylabel("max |z - z_ref| / d")
+    ref = runs[0]["settings"]["reference_substeps"]
+    ax.set_title(f"settling sphere hits the floor (coupled; ref. {ref} substeps)", fontsize=9)
+    ax.legend(fontsize=7)

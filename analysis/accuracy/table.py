@@ -14,7 +14,8 @@ __all__ = ["from_dataset", "load_table", "to_dataset", "write_table"]
 
 _NUMERIC = {
     "error": ("1", "relative error against the case's reference (stability_lbm: kinetic energy ratio "
-                   "E_end / E_0; stability_dem: max |E - E0| / KE0)"),
+                   "E_end / E_0; stability_dem: max |E - E0| / KE0; pressure_channel: Darcy velocity against "
+                   "drho -> 0; coupled_substeps: max |z - z_ref| / d)"),
     "wall_s": ("s", "wall time of the solver steps (after the first, JIT warm-up step)"),
     "cell_updates": ("1", "lattice cell updates (DEM cases: particle updates)"),
 }
@@ -64,8 +65,9 @@ def load_table(table) -> list[dict]:
         return from_dataset(table)
     if isinstance(table, (str, Path)):
         p = Path(table)
-        if p.suffix == ".json":
-            return json.loads(p.read_text())
+        if p.suffix == ".json":  # a list of records, or the solver's table with its planner points
+            data = json.loads(p.read_text())
+            return data["planner_points"] if isinstance(data, dict) else data
         with xr.open_dataset(p) as ds:
             return from_dataset(ds.load())
     return list(table)

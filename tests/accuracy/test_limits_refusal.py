@@ -131,7 +131,8 @@ def test_committed_table_is_the_measured_one():
     table, sources = load_limits()
     assert table == LIMITS
     measured = {k for k, s in sources.items() if s.startswith("measured")}
-    assert {"tau_min_bgk", "tau_min_trt", "min_dem_steps_per_contact", "min_cells_per_diameter"} <= measured
+    assert {"tau_min_bgk", "tau_min_trt", "min_dem_steps_per_contact", "min_cells_per_diameter",
+            "max_density_variation"} <= measured
 
 
 def test_broken_table_is_a_clear_error(tmp_path):
