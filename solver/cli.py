@@ -17,12 +17,21 @@ EXIT_INVALID = 2
 
 
 def cmd_check(args: argparse.Namespace) -> int:
-    scene = load_scene(args.scene)
+    scene = load_scene(args.scene)  # accuracy targets are planned into the numerics here
     num = derive_numerics(scene)
+    plan = []
+    if scene.accuracy is not None:
+        from analysis.accuracy.plan import PLANNER_TABLE, describe_plan
+
+        plan = [f"numerics chosen for the accuracy targets (planner, measured table {PLANNER_TABLE.name}):",
+                *describe_plan(scene.accuracy.targets(), scene.numerics)]
     if args.json:
-        print(json.dumps({"scene": scene.model_dump(mode="json"), "numerics": num.as_dict()}, indent=2))
+        print(json.dumps({"scene": scene.model_dump(mode="json"), "numerics": num.as_dict(), "plan": plan},
+                         indent=2))
     else:
         print(f"scene {scene.name!r} ({args.scene}): OK")
+        if plan:
+            print("\n".join(plan))
         print(render_table(num))
     return 0
 

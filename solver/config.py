@@ -248,6 +248,20 @@ class Numerics(Strict):
         return self
 
 
+class Accuracy(Strict):
+    """Accuracy targets instead of explicit numerics: the planner (analysis.accuracy.plan) fills the
+    numerics with the cheapest setting measured to meet them (table: solver/limits_measured.json)."""
+
+    drag_error: Annotated[float, Field(gt=0, lt=1, allow_inf_nan=False)] | None = Field(
+        None, description="relative drag error (Zick & Homsy periodic array): sets resolution, PSM "
+        "weighting, solid fraction estimate, precision, collision")
+    restitution_error: Annotated[float, Field(gt=0, lt=1, allow_inf_nan=False)] | None = Field(
+        None, description="relative restitution error of a contact: sets numerics.dem_steps_per_contact")
+
+    def targets(self) -> dict[str, float]:
+        return {k: v for k, v in self.model_dump().items() if v is not None}
+
+
 class Run(Strict):
     duration_s: Positive
     output_interval_s: Positive
@@ -273,6 +287,7 @@ class Scene(Strict):
     particles: Particles
     contact: Contact
     numerics: Numerics
+    accuracy: Accuracy | None = Field(None, description="accuracy targets; the planner sets the numerics")
     run: Run
     solve_fluid: bool = Field(True, description="false: DEM only with buoyancy-reduced gravity (no LBM)")
 
@@ -370,7 +385,12 @@ def validate(model: type[BaseModel], data: Any, source: str = "") -> Any:
 
 def load_scene(path: str | Path) -> Scene:
     """Load and validate a scene YAML; relative packing paths resolve against the file's folder."""
-    scene = validate(Scene, load_yaml(path))
+    data = load_yaml(path)
+    if isinstance(data.get("accuracy"), dict):  # targets instead of numerics: the planner fills them
+        from analysis.accuracy.plan import apply_accuracy
+
+        data = apply_accuracy(data)
+    scene = validate(Scene, data)
     pf = scene.particles.packing_file
     if pf is not None and not Path(pf).is_absolute():
         candidate = Path(path).parent / pf

@@ -19,6 +19,7 @@ from typing import Annotated, Any, Literal
 from pydantic import Field, model_validator
 
 from solver.config import (
+    Accuracy,
     ConfigError,
     Contact,
     Numerics,
@@ -52,6 +53,7 @@ class Column(Strict):
     fluid: ColumnFluid
     contact: Contact
     numerics: Numerics
+    accuracy: Accuracy | None = Field(None, description="accuracy targets; the planner sets the numerics")
     duration_s: Positive
     output_interval_s: Positive
 
@@ -106,6 +108,11 @@ class SweepConfig(Strict):
 
 
 def load_sweep(data: dict[str, Any], source: str = "") -> SweepConfig:
+    col = data.get("column") if isinstance(data, dict) else None
+    if isinstance(col, dict) and isinstance(col.get("accuracy"), dict):  # the planner sets the numerics
+        from analysis.accuracy.plan import apply_accuracy
+
+        data = {**data, "column": apply_accuracy(col, where=f"{source}column.")}
     return validate(SweepConfig, data, source)
 
 
