@@ -23,7 +23,8 @@ def cmd_check(args: argparse.Namespace) -> int:
     if scene.accuracy is not None:
         from analysis.accuracy.plan import PLANNER_TABLE, describe_plan
 
-        plan = [f"numerics chosen for the accuracy targets (planner, measured table {PLANNER_TABLE.name}):",
+        table = f"solver/{PLANNER_TABLE.name}"
+        plan = [f"numerics chosen for the accuracy targets (planner, measured table {table}):",
                 *describe_plan(scene.accuracy.targets(), scene.numerics)]
     if args.json:
         print(json.dumps({"scene": scene.model_dump(mode="json"), "numerics": num.as_dict(), "plan": plan},

@@ -104,7 +104,10 @@ def _plans(targets: dict, table) -> list[tuple[str, float, dict]]:
             continue
         if key not in TARGET_CASES:
             raise ValueError(f"accuracy target {key!r} unknown; use one of {sorted(TARGET_CASES)}")
-        plans.append((key, float(value), choose(table, TARGET_CASES[key], float(value))))
+        try:
+            plans.append((key, float(value), choose(table, TARGET_CASES[key], float(value))))
+        except ValueError as exc:
+            raise ValueError(f"accuracy.{key} = {value:g}: {exc}") from None
     return plans
 
 
@@ -128,7 +131,7 @@ def apply_accuracy(data: dict, where: str = "", table=PLANNER_TABLE) -> dict:
     try:
         plans = _plans(acc.targets(), table)
     except ValueError as exc:
-        raise ConfigError([f"{where}accuracy: {exc}"]) from None
+        raise ConfigError([f"{where}{exc}"]) from None
     numerics, errors = dict(data.get("numerics") or {}), []
     for key, value, pick in plans:
         fields, target = numerics_from_choice(pick), f"accuracy.{key} = {value:g}"

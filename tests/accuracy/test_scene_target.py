@@ -64,7 +64,8 @@ def test_unreachable_target_names_best_error(tmp_path, capsys):
     rc, _, err = _check(_scene(tmp_path, {"drag_error": 0.001}), capsys)
     assert rc == 2 and "Traceback" not in err
     best = min(r["error"] for r in load_table(PLANNER_TABLE) if r["case"] == "drag")
-    assert "accuracy: target drag error 0.001 is not reached" in err and f"best {best:.3g}" in err
+    assert "accuracy.drag_error = 0.001: target drag error 0.001 is not reached" in err
+    assert f"best {best:.3g}" in err
     assert "loosen the target or extend the accuracy grid" in err
 
 
