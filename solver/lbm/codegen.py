@@ -229,6 +229,46 @@ def _row_odd(vs: VelocitySet, psm: bool, forced: bool = True, cell: bool = False
     return L
 
 
+def _row_mix(vs: VelocitySet, odd: bool) -> list[str]:
+    """One row cut into segments: ``seg_psm[s]`` picks the PSM body or the plain (forced) one for
+    cells ``seg_lo[s] <= z < seg_hi[s]``. One call per row: a call passes 2Q array structs and reloads
+    the constants (~150 ns), which short runs of solid cells cannot afford one call each."""
+    g, extra = _header(vs, True)
+    name = "row_odd_mix" if odd else "row_even_mix"
+    L = ["@njit(**ROW_OPTIONS)", f"def {name}({g}, x, y, nseg, seg_lo, seg_hi, seg_psm, prm{extra}):",
+         f'    """{"Odd" if odd else "Even"} AA step of row (x, y) by segments (see codegen._row_mix)."""']
+    L += _consts(vs, "    ")
+    X = {-1: "xm", 0: "x", 1: "xp"}
+    Y = {-1: "ym", 0: "y", 1: "yp"}
+    Z = {-1: "zm", 0: "zc", 1: "zp"}
+    if odd:
+        L += ["    nx = g0.shape[0]", "    ny = g0.shape[1]", "    xm = x - 1 if x > 0 else nx - 1",
+              "    xp = x + 1 if x < nx - 1 else 0", "    ym = y - 1 if y > 0 else ny - 1",
+              "    yp = y + 1 if y < ny - 1 else 0"]
+
+        def at(b):
+            cx, cy, cz = (int(v) for v in vs.c[b])
+            return f"g{b}[{X[cx]}, {Y[cy]}, {Z[cz]}]"
+        loads = [f"f{a} = {at(vs.opp[a])}" for a in range(vs.Q)]
+        stores = [f"{at(a)} = p{a}" for a in range(vs.Q)]
+    else:
+        loads = [f"f{a} = g{a}[x, y, zc]" for a in range(vs.Q)]
+        stores = [f"g{vs.opp[a]}[x, y, zc] = p{a}" for a in range(vs.Q)]
+    ind = "            "
+    L.append("    for s in range(nseg):")
+    for branch, psm in (("if seg_psm[s]:", True), ("else:", False)):
+        L.append(f"        {branch}")
+        L.append("            for z in range(seg_lo[s], seg_hi[s]):")
+        ind = "                "
+        L.append(f"{ind}zc = np.uintp(z)  # unsigned: no negative-index wrap, the loop vectorises")
+        if odd:
+            L += [f"{ind}zm = np.uintp(z - 1)", f"{ind}zp = np.uintp(z + 1)"]
+        L += [ind + x for x in loads]
+        L += _body(vs, psm, ind, True)
+        L += [ind + x for x in stores]
+    return L
+
+
 def _driver(vs: VelocitySet) -> list[str]:
     g = ", ".join(f"g{a}" for a in range(vs.Q))
     gen = ("ci, c, w, opp, kprm, face_kind, face_val, has_solid, solid_index, B, us, exchange, nt")
@@ -263,7 +303,10 @@ def _driver(vs: VelocitySet) -> list[str]:
         "    Q, nx, ny, nz = f.shape",
         "    dt = f.dtype",
         "    zper = face_kind[4] == 0",
-        "    for x in prange(nx):",
+        "    for xu in prange(nx):",
+        "        # one integer type for every kernel argument: a uint64 prange index or a literal -1 would",
+        "        # compile each row kernel again for that signature (4x the cold compile time)",
+        "        x = np.int64(xu)",
         "        zs_row = np.arange(nz)",
         "        zs_end = np.array([0, nz - 1])",
         "        buf = np.empty((Q, nz), dt)",
@@ -276,7 +319,9 @@ def _driver(vs: VelocitySet) -> list[str]:
         "                                         np.empty(2, dt), np.empty(2, dt), np.empty(2, dt))",
         "        bw, sx, sy, sz = np.zeros(nz, dt), np.zeros(nz, dt), np.zeros(nz, dt), np.zeros(nz, dt)",
         "        ex, ey, ez = np.zeros(nz, dt), np.zeros(nz, dt), np.zeros(nz, dt)",
-        "        ylo = -1  # first row of the current block of bulk rows (plain path: one call per block)",
+        "        seg_lo, seg_hi = np.empty(nz, np.int64), np.empty(nz, np.int64)",
+        "        seg_psm = np.empty(nz, np.bool_)",
+        "        ylo = np.int64(-1)  # first row of the current block of fluid rows (one call per block)",
         "        for y in range(ny):",
         "            if not bulk_row(x, y, nx, ny, nz, face_kind):",
         f"                general_row(f, x, y, parity, {gen}, zs_row, buf, out, rho, ux, uy, uz, usq, uF)",
@@ -303,31 +348,68 @@ def _driver(vs: VelocitySet) -> list[str]:
         "                    ylo = y",
         "                if y == ny - 1 or not bulk_row(x, y + 1, nx, ny, nz, face_kind):",
         *pick("                    ", "zlo", "zhi", "ylo", "y + 1"),
-        "                    ylo = -1",
+        "                    ylo = np.int64(-1)",
         "                continue",
-        "            # PSM row: B = 0 on fluid cells (the blend is then the identity: p + 0 t = p exactly)",
-        "            solid_row = False",
-        "            for z in range(zlo, zhi):",
-        "                k = solid_index[x, y, z]",
-        "                if k >= 0:",
-        *gather_solid("                    ", "z"),
-        "                    solid_row = True",
-        "                else:",
-        "                    bw[z] = 0",
-        "                    sx[z] = 0",
-        "                    sy[z] = 0",
-        "                    sz[z] = 0",
-        "            if not solid_row:",
-        *pick("                ", "zlo", "zhi"),
+        "            # PSM row, cut into runs: a run of solid cells (fluid gaps of at most GAP cells",
+        "            # merged into it, B = 0 there: the blend is then the identity, p + 0 t = p exactly)",
+        "            # takes the PSM kernel, a run of fluid cells the plain one. A row of fluid only joins",
+        "            # the block of fluid rows before it (one plain call per block).",
+        "            zf = zlo",
+        "            while zf < zhi and solid_index[x, y, zf] < 0:",
+        "                zf += 1",
+        "            if zf == zhi:",
+        "                if ylo < 0:",
+        "                    ylo = y",
+        "                if y == ny - 1 or not bulk_row(x, y + 1, nx, ny, nz, face_kind):",
+        *pick("                    ", "zlo", "zhi", "ylo", "y + 1"),
+        "                    ylo = np.int64(-1)",
         "                continue",
+        "            if ylo >= 0:  # flush the block of fluid rows before this one",
+        *pick("                ", "zlo", "zhi", "ylo", "y"),
+        "                ylo = np.int64(-1)",
+        "            z = zlo",
+        "            nseg = 0",
+        "            while z < zhi:",
+        "                z0 = z",
+        "                while z < zhi and solid_index[x, y, z] < 0:",
+        "                    z += 1",
+        "                if z > z0:",
+        "                    seg_lo[nseg] = z0",
+        "                    seg_hi[nseg] = z",
+        "                    seg_psm[nseg] = False",
+        "                    nseg += 1",
+        "                if z >= zhi:",
+        "                    break",
+        "                z0 = z",
+        "                last = z",
+        "                while z < zhi:",
+        "                    k = solid_index[x, y, z]",
+        "                    if k >= 0:",
+        *gather_solid("                        ", "z"),
+        "                        last = z",
+        "                    elif z - last > GAP:",
+        "                        break",
+        "                    else:",
+        "                        bw[z] = 0",
+        "                        sx[z] = 0",
+        "                        sy[z] = 0",
+        "                        sz[z] = 0",
+        "                    z += 1",
+        "                z = last + 1",
+        "                seg_lo[nseg] = z0",
+        "                seg_hi[nseg] = z",
+        "                seg_psm[nseg] = True",
+        "                nseg += 1",
         "            if parity == 0:",
-        f"                row_even_psm({g}, x, y, y + 1, zlo, zhi, prm, {psm})",
+        f"                row_even_mix({g}, x, y, nseg, seg_lo, seg_hi, seg_psm, prm, {psm})",
         "            else:",
-        f"                row_odd_psm({g}, x, y, y + 1, zlo, zhi, prm, {psm})",
-        "            for z in range(zlo, zhi):",
-        "                k = solid_index[x, y, z]",
-        "                if k >= 0:",
-        *add_exchange("                    ", "z"),
+        f"                row_odd_mix({g}, x, y, nseg, seg_lo, seg_hi, seg_psm, prm, {psm})",
+        "            for s in range(nseg):",
+        "                if seg_psm[s]:",
+        "                    for zz in range(seg_lo[s], seg_hi[s]):",
+        "                        k = solid_index[x, y, zz]",
+        "                        if k >= 0:",
+        *add_exchange("                            ", "zz"),
     ]
 
 
@@ -338,9 +420,10 @@ def generate(vs: VelocitySet) -> str:
          "import numpy as np", "from numba import njit, prange", "",
          "from solver.lbm._numba_noalias import ROW_OPTIONS",
          "from solver.lbm.kernels import bulk_row, general_cols, general_row", "",
-         f"Q = {vs.Q}", f"PRM = {prm_layout(vs)!r}", ""]
+         f"Q = {vs.Q}", f"PRM = {prm_layout(vs)!r}",
+         "GAP = 8  # fluid gaps of at most GAP cells inside a run of solid cells take the PSM kernel", ""]
     kernels = (_row_even(vs, False, False), _row_odd(vs, False, False), _row_even(vs, False),
-               _row_odd(vs, False), _row_even(vs, True), _row_odd(vs, True), _row_odd(vs, False, cell=True),
+               _row_odd(vs, False), _row_mix(vs, False), _row_mix(vs, True), _row_odd(vs, False, cell=True),
                _row_odd(vs, True, cell=True), _driver(vs))
     for fn in kernels:
         L += ["", *fn, ""]

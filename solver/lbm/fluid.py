@@ -20,7 +20,7 @@ from solver.lbm import codegen, kernels
 from solver.lbm.collision import omega_minus
 from solver.lbm.equilibrium import equilibrium
 from solver.lbm.faces import PERIODIC, parse_faces
-from solver.lbm.psm import WEIGHTINGS, as_solid, weight
+from solver.lbm.psm import WEIGHTINGS, _weight_into, as_solid
 from solver.lbm.velocity_sets import velocity_set
 
 COLLISIONS = ("BGK", "TRT")
@@ -89,6 +89,8 @@ class Fluid:
         self._no_B = np.zeros(1, dtype=self.dtype)
         self._no_us = np.zeros((1, 3), dtype=self.dtype)
         self._no_ex = np.zeros((1, 3), dtype=np.float64)
+        self._B = np.empty(0, dtype=self.dtype)
+        self._us = np.empty((0, 3), dtype=self.dtype)
         self.set_equilibrium(1.0, (0.0, 0.0, 0.0))
 
     # -- state -----------------------------------------------------------------------------------
@@ -164,10 +166,16 @@ class Fluid:
         else:
             solid.validate(self.shape)
             solid.exchange[...] = 0.0
-            B = weight(solid.phi, self.tau, self.weighting).astype(self.dtype)
-            us = solid.velocity.astype(self.dtype)
-            if B.shape[0] == 0:
+            m = solid.phi.shape[0]
+            if m == 0:
                 B, us = self._no_B, self._no_us
+            else:
+                if self._B.shape[0] < m:  # kernel-dtype buffers, kept between steps (grown by 1.5x)
+                    self._B = np.empty(max(int(1.5 * m), 1024), self.dtype)
+                    self._us = np.empty((self._B.shape[0], 3), self.dtype)
+                B, us = self._B[:m], self._us[:m]
+                _weight_into(solid.phi, solid.velocity, self.tau - 0.5, self.weighting == "noble_torczynski",
+                             B, us)
             args = (True, solid.index, B, us, solid.exchange if solid.phi.shape[0] else self._no_ex,
                     self.weighting == "noble_torczynski")
         threads = numba.get_num_threads()

@@ -24,8 +24,10 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from numba import njit
 
 WEIGHTINGS = ("paper", "noble_torczynski")
+U_S_MAX = 0.3  # lattice units: a solid faster than this breaks the low-Mach expansion of f^eq(u_s)
 
 
 def weight(phi: np.ndarray, tau: float, weighting: str) -> np.ndarray:
@@ -37,6 +39,37 @@ def weight(phi: np.ndarray, tau: float, weighting: str) -> np.ndarray:
         t = tau - 0.5
         return phi * t / ((1.0 - phi) + t)
     raise ValueError(f"weighting={weighting!r} unknown; use one of {WEIGHTINGS}")
+
+
+@njit(cache=True)
+def _weight_into(phi, u_s, t, nt, B, us):
+    """B(phi) (``nt``: Noble-Torczynski with t = tau - 1/2, else the paper's B = phi) and u_s into the
+    kernel's buffers (population dtype), one pass: the fast twin of :func:`weight` (tested equal)."""
+    for k in range(phi.shape[0]):
+        ph = phi[k]
+        B[k] = ph * t / ((1.0 - ph) + t) if nt else ph
+        us[k, 0] = u_s[k, 0]
+        us[k, 1] = u_s[k, 1]
+        us[k, 2] = u_s[k, 2]
+
+
+@njit(cache=True)
+def _first_violation(index, phi, velocity, umax):
+    """0 if the solid list is valid, else the code of the first rule broken (see Solid.validate):
+    1 index out of [-1, M - 1]; 2 phi not finite or outside [0, 1]; 3 u_s not finite or |u_s| >= umax."""
+    m = phi.shape[0]
+    flat = index.reshape(-1)
+    for c in range(flat.shape[0]):
+        if flat[c] < -1 or flat[c] >= m:
+            return 1
+    for k in range(m):
+        if not (phi[k] >= 0.0 and phi[k] <= 1.0):
+            return 2
+        for a in range(3):
+            v = velocity[k, a]
+            if not (abs(v) < umax):
+                return 3
+    return 0
 
 
 @dataclass
@@ -69,12 +102,13 @@ class Solid:
             raise ValueError(f"solid exchange must be float64 of shape ({m}, 3), got {self.exchange.shape}")
         if not self.exchange.flags.c_contiguous:
             raise ValueError("solid exchange must be C-contiguous (it is filled in place)")
-        if m and (self.index.max() >= m or self.index.min() < -1):
+        code = _first_violation(self.index, self.phi, self.velocity, U_S_MAX)
+        if code == 1:
             raise ValueError(f"solid index values must lie in [-1, {m - 1}] (M = {m} slots)")
-        if np.any(~np.isfinite(self.phi)) or np.any((self.phi < 0) | (self.phi > 1)):
+        if code == 2:
             raise ValueError("solid phi must lie in [0, 1]")
-        if np.any(~np.isfinite(self.velocity)) or (m and np.max(np.abs(self.velocity)) >= 0.3):
-            raise ValueError("solid velocity must be finite and below 0.3 in lattice units (low Mach)")
+        if code == 3:
+            raise ValueError(f"solid velocity must be finite and below {U_S_MAX} in lattice units (low Mach)")
 
 
 def as_solid(solid) -> Solid | None:

@@ -90,3 +90,45 @@ def test_psm_kernel_matches_reference(stencil, collision, precision, weighting):
                                        solid=(index, B, u_s_r, weighting == "noble_torczynski"))
         np.testing.assert_allclose(fl.populations(), f_ref, rtol=0, atol=ATOL[precision], err_msg=f"step {n}")
         np.testing.assert_allclose(exchange, ex_ref, rtol=0, atol=10 * ATOL[precision])
+
+
+@pytest.mark.parametrize("precision", ["float32", "float64"])
+@pytest.mark.parametrize("stencil", ["D3Q15", "D3Q19"])
+def test_psm_row_segments_match_reference(stencil, precision):
+    """Rows cut into runs (codegen._row_mix): solid runs, fluid gaps merged into them (<= GAP cells,
+    B = 0 there), long fluid runs on the plain kernel, fluid-only rows joined into blocks, and solid on
+    the periodic z ends (the one-cell kernels); the same to round-off as the reference."""
+    rng = np.random.default_rng(3)
+    shape = (4, 5, 40)
+    tau = 0.8
+    fl = Fluid(shape, stencil=stencil, collision="TRT", tau=tau, precision=precision,
+               body_force=(1e-4, 0.0, 2e-4), weighting="noble_torczynski")
+    fl.load_populations(_initial_shape(fl.vs, rng, shape))
+    f_ref = fl.populations().astype(np.float64)
+    mask = np.zeros(shape, dtype=bool)
+    for z0, z1 in ((0, 2), (4, 8), (12, 14), (30, 33), (39, 40)):  # gaps of 2, 4, 16 and 6 cells
+        mask[:, 1:4, z0:z1] = True
+    mask[:, 2, 14:30] = True  # one row solid over the long gap
+    mask[:, 4] = False        # fluid-only rows
+    index = np.full(shape, -1, dtype=np.int32)
+    m = int(mask.sum())
+    index[mask] = rng.permutation(m).astype(np.int32)
+    phi = rng.random(m)
+    u_s = 0.02 * rng.standard_normal((m, 3))
+    B = weight(phi, tau, "noble_torczynski").astype(fl.dtype).astype(np.float64)
+    u_s_r = u_s.astype(fl.dtype).astype(np.float64)
+    kind, value = parse_faces({})
+    exchange = np.zeros((m, 3))
+    for n in range(1, 3):
+        fl.step(solid=(index, phi, u_s, exchange))
+        f_ref, ex_ref = reference_step(f_ref, fl.vs, "TRT", tau, kind, value, body_force=(1e-4, 0.0, 2e-4),
+                                       solid=(index, B, u_s_r, True))
+        np.testing.assert_allclose(fl.populations(), f_ref, rtol=0, atol=ATOL[precision], err_msg=f"step {n}")
+        np.testing.assert_allclose(exchange, ex_ref, rtol=0, atol=10 * ATOL[precision])
+
+
+def _initial_shape(vs, rng, shape):
+    rho = 1.0 + 0.02 * rng.standard_normal(shape)
+    u = 0.03 * rng.standard_normal((3,) + shape)
+    f = equilibrium(rho, u, vs)
+    return f * (1.0 + 0.05 * rng.standard_normal(f.shape))
