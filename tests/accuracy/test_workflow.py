@@ -14,10 +14,12 @@ ROOT = Path(__file__).resolve().parents[2]
 
 
 def test_snakemake_dry_run_plans_accuracy(tmp_path):
-    out = subprocess.run([sys.executable, "-m", "snakemake", "-n", "-s", str(ROOT / "workflow/accuracy.smk"),
-                          "-d", str(ROOT), "--nolock", "accuracy"], capture_output=True, text=True, cwd=ROOT)
+    smk = str(ROOT / "workflow/accuracy.smk")
+    cmd = [sys.executable, "-m", "snakemake", "-n", "-F", "-s", smk, "-d", str(ROOT), "--nolock", "accuracy"]
+    out = subprocess.run(cmd, capture_output=True, text=True, cwd=ROOT)
     assert out.returncode == 0, out.stderr
-    assert "accuracy_collect" in out.stdout or "Nothing to be done" in out.stdout
+    for rule in ("accuracy_case", "accuracy_collect", "accuracy_solver_limits", "accuracy_plots"):
+        assert rule in out.stdout, rule  # the whole chain, down to the limits table solver/limits.py loads
 
 
 def test_committed_config_is_valid_and_bad_field_is_named(tmp_path):
