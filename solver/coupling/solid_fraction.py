@@ -41,6 +41,8 @@ from dataclasses import dataclass
 import numpy as np
 from numba import njit, prange
 
+from solver.lbm.psm import U_S_MAX
+
 __all__ = [
     "METHODS",
     "SolidList",
@@ -468,6 +470,13 @@ class SolidMapper:
                 raise ValueError(f"particle {name} holds NaN or Inf; the particle state is corrupt")
         if n and r.min() <= 0:
             raise ValueError(f"particle radius {r.min():g} (lattice) must be positive")
+        if n:  # the fastest surface point bounds |u_s| of every slot (the LBM's low-Mach limit)
+            top = float(np.max(np.linalg.norm(v, axis=1) + np.linalg.norm(w, axis=1) * (r + 1.0)))
+            if not top < U_S_MAX:
+                raise ValueError(f"particle surface speed {top:.3g} (lattice) reaches the solid velocity "
+                                 f"limit {U_S_MAX} of the PSM collision: the particles move too fast "
+                                 "for this dt; "
+                                 "reduce the time step (numerics.dt_s) or the velocity scale")
         if self.radius_offset:
             r = r + self.radius_offset
         b = self._buf

@@ -157,7 +157,7 @@ class CoupledStep:
         t0 = clock() if clock else 0.0
         s = self.solid
         solid = self._solid_tuple(s)
-        self.fluid.step(1, solid=solid)
+        self.fluid.step(1, solid=solid, check=False)  # valid by construction (SolidMapper)
         exchange = solid[3]
         t1 = clock() if clock else 0.0
         f_lat, t_lat = hydrodynamic_loads(s, exchange)

@@ -156,15 +156,20 @@ class Fluid:
                 (u * wgt).sum(axis=tuple(d + 1 for d in other)) / norm)
 
     # -- time stepping ---------------------------------------------------------------------------
-    def step(self, n: int = 1, solid=None) -> None:
+    def step(self, n: int = 1, solid=None, check: bool = True) -> None:
         """Advance n steps. ``solid``: psm.Solid or (index, phi, u_s[, exchange]); its exchange
         (M, 3) is zeroed and then filled with the momentum given by the fluid to the solid,
-        summed over the n steps (solid held fixed)."""
+        summed over the n steps (solid held fixed). ``check=False`` skips the per-cell validation of
+        the solid list (one pass over the lattice) for a list valid by construction (the coupling's
+        :class:`solver.coupling.solid_fraction.SolidMapper`, which checks the particles instead)."""
         solid = as_solid(solid)
         if solid is None:
             args = (False, self._no_index, self._no_B, self._no_us, self._no_ex, False)
         else:
-            solid.validate(self.shape)
+            if check:
+                solid.validate(self.shape)
+            elif solid.exchange.shape != (solid.phi.shape[0], 3):
+                raise ValueError(f"solid exchange shape {solid.exchange.shape} != ({solid.phi.shape[0]}, 3)")
             solid.exchange[...] = 0.0
             m = solid.phi.shape[0]
             if m == 0:
