@@ -64,7 +64,8 @@ class WallFace(Strict):
 
 class PressureFace(Strict):
     kind: Literal["pressure"]
-    pressure_pa: Finite | None = Field(None, description="excess (non-hydrostatic) pressure, Pa")
+    pressure_pa: Finite | None = Field(None, description="excess (non-hydrostatic) pressure, Pa, held on the "
+                                       "outermost cell centres, dx/2 inside the face (solver/lbm/faces.py)")
     head_m: Finite | None = Field(None, description="excess hydraulic head, m (p = rho_f |g| head)")
 
     @model_validator(mode="after")

@@ -5,8 +5,9 @@ Faces are named ``x-, x+, y-, y+, z-, z+`` (index 0..5) and each is one of
 
 The boundary acts on *links*: a population leaving cell ``x`` along ``c_a`` whose target
 ``x + c_a`` lies outside the box through a non-periodic face is reflected back into ``x`` as the
-opposite population ``f_abar`` at the next step. Both boundary kinds sit half-way between the
-last node and the (absent) ghost node, i.e. half a cell outside the outermost cell centres.
+opposite population ``f_abar`` at the next step. A wall sits half-way between the last node and the
+(absent) ghost node, i.e. half a cell outside the outermost cell centres; a pressure face imposes its
+density ON the outermost cell centres (wet-node, like Zou-He), half a cell inside the face.
 
 * wall, half-way bounce-back with moving-wall correction (Krüger et al. 2017, eq. 5.27;
   Ladd 1994): ``f_abar(x, t+1) = f*_a(x, t) - 2 w_a rho(x) (c_a . u_w) / c_s^2``. Second-order
@@ -17,10 +18,13 @@ last node and the (absent) ghost node, i.e. half a cell outside the outermost ce
   ``f_abar(x, t+1) = -f*_a(x, t) + 2 w_a rho_w s_a + (2 - omega+) ((f_a + f_abar)(x, t)/2 - w_a rho s_a)``,
   ``s_a = 1 + (c_a . u)^2 / (2 c_s^4) - u^2 / (2 c_s^2)``, ``u`` the velocity of the boundary cell.
   MEASURED ACCURACY (tests/lbm/test_validation.py): the density of the outermost cells equals
-  ``rho_w`` to round-off (the pressure sits on the outermost cell centres, not half-way), but in a
-  pressure-driven channel the cells next to the face keep a ~2% velocity deficit that does not
-  shrink with resolution: the face is first-order at best. Zou-He or non-equilibrium extrapolation
-  are the documented alternatives still to be implemented.
+  ``rho_w`` to round-off (1e-9 of the pressure drop) except on the cells of the edges where the face
+  meets a wall; so two pressure faces of an axis with n cells drive a pressure difference over
+  ``(n - 1) dx``. In a pressure-driven channel (walls on the other axis) the mid-channel profile is
+  then within 1.0%, 0.44%, 0.31% (BGK, tau = 0.8) and 0.08%, 0.19%, 0.25% (TRT) of Poiseuille at
+  8, 16, 32 cells across: small, but it does not converge at second order, because the edge cells'
+  density is off by ~1.3% of the drop. In the seepage column the pressure faces meet no wall
+  (periodic sides) and the gradient across the bed is measured inside it (analysis/gradient.py).
 
 A link that leaves the box through several faces at once (edges and corners) is treated by
 precedence: if any crossed face is a wall, the link bounces back with the *sum* of the crossed

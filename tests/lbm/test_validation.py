@@ -59,17 +59,19 @@ def test_poiseuille_trt_magic_is_exact():
 
 
 def _poiseuille_pressure(H, collision="BGK", tau=0.8):
-    L = H  # channel length between the two half-way pressure faces
+    """Pressure-driven channel; the anti-bounce-back faces impose rho_w on the outermost cell centres
+    (wet-node, as Zou-He does; solver/lbm/faces.py), which lie L - 1 apart."""
+    L = H
     nu = (tau - 0.5) / 3
     u_max = 0.02 * 8 / H
     G = 8 * nu * u_max / H**2  # -dp/dx
-    drho = 3 * G * L  # p = rho / 3 (MISSION eq. 11)
+    drho = 3 * G * (L - 1)  # p = rho / 3 (MISSION eq. 11), over the node distance L - 1
     faces = dict(WALLS_Z, **{"x-": ("pressure", 1 + drho / 2), "x+": ("pressure", 1 - drho / 2)})
     fl = Fluid((L, 1, H), collision=collision, tau=tau, precision="float64", faces=faces)
     y = np.arange(H) + 0.5
     x = np.arange(L) + 0.5
     exact = G / (2 * nu) * y * (H - y)
-    rho0 = (1 + drho / 2 - drho * x / L)[:, None, None] * np.ones((L, 1, H))
+    rho0 = (1 + drho / 2 - drho * (x - 0.5) / (L - 1))[:, None, None] * np.ones((L, 1, H))
     u0 = np.zeros((3, L, 1, H))
     u0[0] = exact[None, None, :]
     fl.set_equilibrium(rho0, u0)
@@ -78,14 +80,28 @@ def _poiseuille_pressure(H, collision="BGK", tau=0.8):
     return np.sqrt(np.mean((ux_mid - exact) ** 2) / np.mean(exact**2))
 
 
-@pytest.mark.xfail(strict=True, reason="known defect (issue 3): the anti-bounce-back pressure face "
-                   "puts the prescribed density on the outermost cell centres, not half-way at the face, "
-                   "so the channel is one cell short: errors 0.132, 0.062, 0.029 at H = 8, 16, 32, "
-                   "first order")
+@pytest.mark.parametrize("collision", ["BGK", "TRT"])
+def test_pressure_face_imposes_density_on_outermost_nodes(collision):
+    """The pressure face's documented property (faces.py): in a steady channel the density of the
+    outermost cells equals rho_w to round-off (1e-9 of the pressure drop) everywhere except the cells
+    on the wall edges."""
+    H = L = 16
+    drho = 1e-3
+    faces = dict(WALLS_Z, **{"x-": ("pressure", 1 + drho / 2), "x+": ("pressure", 1 - drho / 2)})
+    fl = Fluid((L, 1, H), collision=collision, tau=0.8, precision="float64", faces=faces)
+    _run_to_steady(fl, tol=1e-10)
+    rho = fl.density()[:, 0, 1:-1]  # away from the two wall edges
+    np.testing.assert_allclose(rho[0], 1 + drho / 2, rtol=0, atol=1e-9 * drho)
+    np.testing.assert_allclose(rho[-1], 1 - drho / 2, rtol=0, atol=1e-9 * drho)
+
+
+@pytest.mark.xfail(strict=True, reason="known defect (issue 3): with rho_w on the outermost nodes the "
+                   "channel error is small but does not fall as H^-2: BGK 0.0101, 0.0044, 0.0031 and TRT "
+                   "0.0008, 0.0019, 0.0025 at H = 8, 16, 32; the residual comes from the edge cells where "
+                   "the pressure faces meet the walls (their density is off by ~1.3% of the pressure drop)")
 def test_poiseuille_pressure_faces_converge_second_order():
-    """Flow between two anti-bounce-back pressure faces (edges with the walls included): with the
-    pressure imposed half-way (Krüger sec. 5.3.4) and diffusive scaling (Ma ~ 1/H, so the
-    compressibility error also falls as H^-2), the mid-channel profile converges with order 2."""
+    """Flow between two pressure faces (edges with the walls included), diffusive scaling (Ma ~ 1/H, so
+    the compressibility error also falls as H^-2): the mid-channel profile converges with order 2."""
     hs = np.array([8, 16, 32])
     err = np.array([_poiseuille_pressure(h) for h in hs])
     assert np.all(err < 0.05)
