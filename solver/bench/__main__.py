@@ -1,11 +1,11 @@
-"""``python -m solver.bench {lbm,dem,coupled} [--json] ...`` — benchmark commands that print figures."""
+"""``python -m solver.bench {lbm,dem,coupled,stream,compile} [--json] ...``: benchmarks that print figures."""
 
 from __future__ import annotations
 
 import importlib
 import sys
 
-BENCHES = ("lbm", "dem", "coupled", "stream")
+BENCHES = ("lbm", "dem", "coupled", "stream", "compile")
 
 
 def main(argv: list[str] | None = None) -> int:

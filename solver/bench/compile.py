@@ -1,0 +1,84 @@
+"""``python -m solver.bench compile [--json] [--stencils D3Q15,D3Q19] [--precisions float32,float64]``
+
+Cold and warm compile time of the LBM kernels (issue 3 floor: all kernels <= 30 s cold, <= 3 s warm).
+
+Each measurement runs in a fresh Python process with ``NUMBA_CACHE_DIR`` set to a new empty folder
+(cold: everything compiles) and then again on the filled folder (warm: everything loads from the
+cache). The child compiles, for every stencil x precision, the whole AA step in all the variants a
+scene can reach: periodic unforced, periodic forced, with a PSM solid list, and with walls and
+pressure faces (the general path), at both AA parities. Times are wall-clock seconds of the child's
+work after its imports (Numba and NumPy import time is printed separately).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import subprocess
+import sys
+import tempfile
+import time
+
+CHILD = r"""
+import json, sys, time
+t0 = time.perf_counter()
+import numpy as np
+from solver.lbm import Fluid
+t_import = time.perf_counter() - t0
+stencils, precisions = sys.argv[1].split(","), sys.argv[2].split(",")
+t1 = time.perf_counter()
+shape = (6, 5, 8)
+idx = np.full(shape, -1, np.int32)
+idx[2:4, 1:3, 2:6] = np.arange(16, dtype=np.int32).reshape(2, 2, 4)
+solid = (idx, np.full(16, 0.5), np.zeros((16, 3)))
+W = ("wall", (0.0, 0.0, 0.0))
+faces = {"x-": W, "x+": W, "z-": ("pressure", 1.01), "z+": ("pressure", 0.99)}
+for st in stencils:
+    for pr in precisions:
+        for kw in ({}, {"body_force": (0.0, 0.0, 1e-5)}, {"faces": faces}):
+            fl = Fluid(shape, stencil=st, collision="TRT", tau=0.7, precision=pr, **kw)
+            fl.step(2)
+            fl.step(2, solid=solid)
+            fl.moments()
+print(json.dumps({"import_s": t_import, "compile_s": time.perf_counter() - t1}))
+"""
+
+
+def _child(cache: str, stencils: str, precisions: str) -> dict:
+    env = dict(os.environ, NUMBA_CACHE_DIR=cache)
+    t0 = time.perf_counter()
+    out = subprocess.run([sys.executable, "-c", CHILD, stencils, precisions], env=env, check=True,
+                         capture_output=True, text=True)
+    res = json.loads(out.stdout.strip().splitlines()[-1])
+    res["process_s"] = time.perf_counter() - t0
+    return res
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(prog="python -m solver.bench compile", description=__doc__.splitlines()[0])
+    ap.add_argument("--json", action="store_true")
+    ap.add_argument("--stencils", default="D3Q15,D3Q19")
+    ap.add_argument("--precisions", default="float32,float64")
+    ap.add_argument("--repeat", type=int, default=3, help="warm loads timed (median)")
+    args = ap.parse_args(argv)
+    with tempfile.TemporaryDirectory(prefix="numba_cold_") as cache:
+        cold = _child(cache, args.stencils, args.precisions)
+        warm = sorted((_child(cache, args.stencils, args.precisions) for _ in range(args.repeat)),
+                      key=lambda r: r["compile_s"])
+    w = warm[len(warm) // 2]
+    res = {"bench": "compile", "stencils": args.stencils, "precisions": args.precisions,
+           "cold_s": cold["compile_s"], "warm_s": w["compile_s"], "import_s": w["import_s"],
+           "floor_cold_s": 30.0, "floor_warm_s": 3.0}
+    if args.json:
+        print(json.dumps(res))
+    else:
+        print(f"LBM kernels ({args.stencils} x {args.precisions}; plain, forced, PSM, walls + pressure):")
+        print(f"  cold {res['cold_s']:.1f} s (floor 30 s: {'met' if res['cold_s'] <= 30 else 'NOT met'})")
+        print(f"  warm {res['warm_s']:.2f} s (floor 3 s: {'met' if res['warm_s'] <= 3 else 'NOT met'}); "
+              f"imports {res['import_s']:.2f} s")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
