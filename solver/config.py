@@ -238,6 +238,11 @@ class Numerics(Strict):
     )
     dem_steps_per_contact: Positive = Field(20.0, description="DEM steps per linear-spring contact time")
     force_averaging: bool = Field(False, description="average hydrodynamic force over two LBM steps")
+    remap_displacement_cells: Annotated[float, Field(ge=0, le=0.1, allow_inf_nan=False)] = Field(
+        0.0, description="re-map phi only once some particle has moved more than this (lattice cells) "
+        "since the last map; u_s is refreshed every step. 0 = map every step. phi then lags the "
+        "particles by at most this distance (solver/coupling/step.py)"
+    )
     limits: Limits = Limits()
 
     @model_validator(mode="after")

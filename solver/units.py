@@ -202,6 +202,7 @@ class DerivedNumerics:
     dem_dt_s: float | None = None
     dem_substeps: int = 1
     dem_steps_per_contact: float | None = None
+    remap_displacement_cells: float = 0.0
     lbm_steps: int | None = None
     dem_steps: int | None = None
     output_every_steps: int | None = None
@@ -248,6 +249,7 @@ ROWS = [
     ("dem_dt_s", "DEM time step", "s", "{:.4g}"),
     ("dem_substeps", "DEM substeps per LBM step", "", "{}"),
     ("dem_steps_per_contact", "DEM steps per contact time", "", "{:.4g}"),
+    ("remap_displacement_cells", "phi re-mapped after a displacement of", "cells", "{:.3g}"),
     ("lbm_steps", "LBM steps in run", "", "{}"),
     ("dem_steps", "DEM steps in run", "", "{}"),
     ("output_every_steps", "output every (LBM or DEM) steps", "", "{}"),
@@ -514,6 +516,7 @@ def derive_numerics(scene: Scene) -> DerivedNumerics:
         out.dem_substeps = sub
         out.dem_dt_s = dt / sub
         out.dem_steps_per_contact = tc / out.dem_dt_s
+    out.remap_displacement_cells = float(nm.remap_displacement_cells)
     out.lbm_steps = math.ceil(scene.run.duration_s / dt - 1e-9)
     out.dem_steps = out.lbm_steps * out.dem_substeps
     out.output_every_steps = max(1, round(scene.run.output_interval_s / dt))

@@ -27,7 +27,7 @@ FCC_CELLS = 12  # lattice constant in cells
 SOLID_FRACTION = 0.60
 
 
-def bed_scene(cells_per_side: int = 60, seed: int = 0) -> dict:
+def bed_scene(cells_per_side: int = 60, seed: int = 0, remap_cells: float = 0.0) -> dict:
     """The benchmark scene (dict): FCC spheres at solid fraction 0.6, periodic box."""
     n_cells = max(1, round(cells_per_side / FCC_CELLS))
     a_m = D * (4 * np.pi / 6 / SOLID_FRACTION) ** (1 / 3)  # FCC lattice constant, m
@@ -59,6 +59,7 @@ def bed_scene(cells_per_side: int = 60, seed: int = 0) -> dict:
             "viscosity_scaling": "to_tau",
             "tau_target": 0.6,
             "velocity_scale_m_s": 0.05,
+            "remap_displacement_cells": remap_cells,
         },
         "run": {"duration_s": 1.0, "output_interval_s": 0.1},
     }
@@ -71,6 +72,9 @@ def main(argv=None) -> int:
     ap.add_argument("--cells-per-side", type=int, default=60)
     ap.add_argument("--steps", type=int, default=20)
     ap.add_argument("--repeat", type=int, default=3)
+    ap.add_argument("--remap-cells", type=float, default=0.0,
+                    help="numerics.remap_displacement_cells: re-map phi only after this displacement "
+                    "(cells); 0 = every step")
     args = ap.parse_args(argv)
     import numba
 
@@ -78,7 +82,7 @@ def main(argv=None) -> int:
     from solver.config import Scene, validate
     from solver.coupling.run import build
 
-    scene = validate(Scene, bed_scene(args.cells_per_side))
+    scene = validate(Scene, bed_scene(args.cells_per_side, remap_cells=args.remap_cells))
     num, units, coupled, particles = build(scene)
     porosity = 1.0 - coupled.solid.phi.sum() / np.prod(num.grid_shape)
     coupled.step()  # JIT warm-up
@@ -107,6 +111,7 @@ def main(argv=None) -> int:
         "porosity_phi": round(float(porosity), 4),
         "solid_slots": coupled.solid.n_slots,
         "dem_substeps": num.dem_substeps,
+        "remap_displacement_cells": args.remap_cells,
         "threads": numba.get_num_threads(),
         "plain_lbm_step_s": statistics.median(plain),
         "coupled_step_s": statistics.median(total),

@@ -316,6 +316,34 @@ def _compact(index_flat, shape, ptr, ent_off, ent_n, nslot, offs, raw, mom, own,
                 pair_slot[q] = sl + off
 
 
+@njit(cache=True, parallel=True)
+def _update_velocity(x, v, w, ptr, ent_p, ent_ii, ent_off, ent_n, plane_offs, pair_slot, pair_w, pair_j,
+                     pair_k, us):
+    """u_s of every slot from new particle velocities on the stored map: ``u_s,c = sum_p w_pc u_p(x_c)``
+    with ``u_p(x) = v_p + omega_p x (x - x_p)`` at the mapped centres ``x`` and the shares ``w_pc``.
+    Parallel over x-planes: plane i's entries write only plane i's slots (no races, any thread count
+    gives the same sums)."""
+    nx = ptr.shape[0] - 1
+    for i in prange(nx):
+        for g in range(plane_offs[i], plane_offs[i + 1]):
+            us[g, 0] = 0.0
+            us[g, 1] = 0.0
+            us[g, 2] = 0.0
+        for e in range(ptr[i], ptr[i + 1]):
+            p = ent_p[e]
+            cx = ent_ii[e] + 0.5 - x[p, 0]
+            vx, vy, vz = v[p, 0], v[p, 1], v[p, 2]
+            wx, wy, wz = w[p, 0], w[p, 1], w[p, 2]
+            for q in range(ent_off[e], ent_off[e] + ent_n[e]):
+                g = pair_slot[q]
+                wt = pair_w[q]
+                cy = pair_j[q] + 0.5 - x[p, 1]
+                cz = pair_k[q] + 0.5 - x[p, 2]
+                us[g, 0] += wt * (vx + wy * cz - wz * cy)
+                us[g, 1] += wt * (vy + wz * cx - wx * cz)
+                us[g, 2] += wt * (vz + wx * cy - wy * cx)
+
+
 @njit(cache=True)
 def _reset(index_flat, slot_cell):
     """Pure fluid again at the cells of the previous map (not the whole lattice)."""
@@ -387,6 +415,8 @@ class SolidList:
     pair_w: np.ndarray
     pair_j: np.ndarray
     pair_k: np.ndarray
+    ptr: np.ndarray
+    plane_offs: np.ndarray
 
     @property
     def n_slots(self) -> int:
@@ -421,6 +451,18 @@ def _pair_order(part_ptr, part_ent, ent_off, ent_n):
             out[t] = q
             t += 1
     return out
+
+
+def _check_surface_speed(v, w, r) -> None:
+    """The fastest surface point bounds |u_s| of every slot: refuse what the PSM collision's low-Mach
+    equilibrium f^eq(u_s) cannot take (U_S_MAX, lattice units)."""
+    if not len(r):
+        return
+    top = float(np.max(np.linalg.norm(v, axis=1) + np.linalg.norm(w, axis=1) * (r + 1.0)))
+    if not top < U_S_MAX:
+        raise ValueError(f"particle surface speed {top:.3g} (lattice) reaches the solid velocity limit "
+                         f"{U_S_MAX} of the PSM collision: the particles move too fast for this dt; "
+                         "reduce the time step (numerics.dt_s) or the velocity scale")
 
 
 class SolidMapper:
@@ -470,13 +512,7 @@ class SolidMapper:
                 raise ValueError(f"particle {name} holds NaN or Inf; the particle state is corrupt")
         if n and r.min() <= 0:
             raise ValueError(f"particle radius {r.min():g} (lattice) must be positive")
-        if n:  # the fastest surface point bounds |u_s| of every slot (the LBM's low-Mach limit)
-            top = float(np.max(np.linalg.norm(v, axis=1) + np.linalg.norm(w, axis=1) * (r + 1.0)))
-            if not top < U_S_MAX:
-                raise ValueError(f"particle surface speed {top:.3g} (lattice) reaches the solid velocity "
-                                 f"limit {U_S_MAX} of the PSM collision: the particles move too fast "
-                                 "for this dt; "
-                                 "reduce the time step (numerics.dt_s) or the velocity scale")
+        _check_surface_speed(v, w, r)
         if self.radius_offset:
             r = r + self.radius_offset
         b = self._buf
@@ -504,7 +540,22 @@ class SolidMapper:
         self._m = m
         return SolidList(self.index, b.phi[:m], b.us[:m], b.phi_sum[:m], b.owners[:m], b.slot_cell[:m],
                          x.copy(), r.copy(), self.periodic, self.method, self.nsub, ent_p, ent_ii, ent_off,
-                         ent_n, part_ptr, part_ent, b.pair_slot, b.pair_w, b.pair_j, b.pair_k)
+                         ent_n, part_ptr, part_ent, b.pair_slot, b.pair_w, b.pair_j, b.pair_k, ptr, offs)
+
+    def update_velocity(self, solid: SolidList, v, w) -> None:
+        """Refresh ``solid.u_s`` in place from new particle velocities ``v``, ``w`` (N, 3, lattice units)
+        on the geometry of the last :meth:`map` (phi, slots and shares unchanged): a rigid sphere's cells
+        depend on its position only, so between re-maps only u_s changes. Cost: one pass over the pairs.
+        """
+        n = solid.x.shape[0]
+        v = np.ascontiguousarray(v, dtype=np.float64).reshape(n, 3)
+        w = np.ascontiguousarray(w, dtype=np.float64).reshape(n, 3)
+        if not (np.all(np.isfinite(v)) and np.all(np.isfinite(w))):
+            raise ValueError("particle v or w holds NaN or Inf; the particle state is corrupt")
+        _check_surface_speed(v, w, solid.r)
+        _update_velocity(solid.x, v, w, solid.ptr, solid.ent_p, solid.ent_ii, solid.ent_off, solid.ent_n,
+                         solid.plane_offs, solid.pair_slot, solid.pair_w, solid.pair_j, solid.pair_k,
+                         solid.u_s)
 
 
 def map_solid(shape, periodic, x, r, v=None, w=None, method="overlap", subsamples=DEFAULT_SUBSAMPLES,

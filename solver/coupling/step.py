@@ -108,6 +108,7 @@ class CoupledStep:
         mapper: SolidMapper,
         dem_substeps: int = 1,
         force_averaging: bool = False,
+        remap_displacement: float = 0.0,
     ):
         self.fluid = fluid
         self.particles = particles
@@ -117,6 +118,10 @@ class CoupledStep:
         if self.dem_substeps < 1:
             raise ValueError(f"dem_substeps={dem_substeps}: need at least 1 DEM step per LBM step")
         self.force_averaging = bool(force_averaging)
+        self.remap_displacement = float(remap_displacement)
+        if not 0.0 <= self.remap_displacement <= 0.1:
+            raise ValueError(f"remap_displacement={remap_displacement} cells: must lie in [0, 0.1]")
+        self.remaps = 0  # full phi maps done (the start-up one included)
         n = particles.position.shape[0]
         self.force = np.zeros((n, 3))
         self.torque = np.zeros((n, 3))
@@ -131,15 +136,31 @@ class CoupledStep:
         self.timings = {"lbm": 0.0, "map": 0.0, "forces": 0.0, "dem": 0.0}
         self.timed = False
 
-    def map(self) -> SolidList:
-        """Solid list of the current particle state (positions/velocities converted to lattice)."""
+    def map(self, x_lattice=None) -> SolidList:
+        """Solid list of the current particle state (positions/velocities converted to lattice); phi at
+        ``x_lattice`` instead of the current positions if given (a resumed run's last map)."""
         u, p = self.units, self.particles
-        return self.mapper.map(
-            u.to_lattice(p.position, "length"),
-            u.to_lattice(p.radius, "length"),
-            u.to_lattice(p.velocity, "velocity"),
-            u.to_lattice(p.angular_velocity, "angular_velocity"),
-        )
+        x = u.to_lattice(p.position, "length") if x_lattice is None else np.asarray(x_lattice, float)
+        v = u.to_lattice(p.velocity, "velocity")
+        w = u.to_lattice(p.angular_velocity, "angular_velocity")
+        s = self.mapper.map(x, u.to_lattice(p.radius, "length"), v, w)
+        self.remaps += 1
+        if self.remap_displacement > 0.0:  # u_s by one formula whether or not phi was re-mapped
+            self.mapper.update_velocity(s, v, w)
+        return s
+
+    def _refresh(self) -> None:
+        """Step 5: re-map phi if a particle has moved more than ``remap_displacement`` cells since the
+        last map (always when it is 0), else refresh only u_s on the standing map."""
+        if self.remap_displacement > 0.0:
+            x = self.units.to_lattice(self.particles.position, "length")
+            moved = float(np.max(np.abs(x - self.solid.x))) if x.size else 0.0
+            if moved <= self.remap_displacement:
+                u, p = self.units, self.particles
+                self.mapper.update_velocity(self.solid, u.to_lattice(p.velocity, "velocity"),
+                                            u.to_lattice(p.angular_velocity, "angular_velocity"))
+                return
+        self.solid = self.map()
 
     def _solid_tuple(self, s: SolidList):
         """(index, phi, u_s, exchange) for the LBM; the exchange buffer is kept between steps (the LBM
@@ -172,7 +193,7 @@ class CoupledStep:
         self.particles.step(self.dem_substeps, external_force=f, external_torque=t)
         t3 = clock() if clock else 0.0
         if not self._static:
-            self.solid = self.map()
+            self._refresh()
         self.steps += 1
         if clock:
             t4 = clock()
@@ -188,10 +209,12 @@ class CoupledStep:
             "force": self.force.copy(),
             "torque": self.torque.copy(),
             "prev": None if self._prev is None else (self._prev[0].copy(), self._prev[1].copy()),
+            "x_map": self.solid.x.copy(),  # where phi was last mapped (lattice units)
         }
 
     def load_state(self, state: dict[str, Any]) -> None:
         self.steps = int(state["steps"])
         self.force, self.torque = state["force"].copy(), state["torque"].copy()
         self._prev = state["prev"]
-        self.solid = self.map()
+        x_map = state.get("x_map") if self.remap_displacement > 0.0 else None
+        self.solid = self.map(x_map)

@@ -131,3 +131,32 @@ def test_total_momentum_is_conserved_in_a_closed_periodic_box():
     # the particle really exchanged momentum with the fluid
     assert np.abs(coupled.force).max() > 0
     np.testing.assert_allclose(total(), p0, rtol=0, atol=1e-9 * ref)
+
+
+def test_resumed_run_with_a_phi_skin_equals_uninterrupted(tmp_path):
+    """With numerics.remap_displacement_cells > 0 the checkpoint keeps where phi was last mapped, so
+    the resumed run re-maps at the same positions and writes bitwise the same file."""
+    sc = scene(settling(remap_displacement_cells=0.05))
+    a, b, ck = tmp_path / "a.nc", tmp_path / "b.nc", tmp_path / "b.ckpt"
+    run_scene(sc, a, progress_interval_s=1e9)
+    assert run_scene(sc, b, checkpoint=ck, stop_at_step=7, progress_interval_s=1e9) is None
+    run_scene(sc, b, checkpoint=ck, progress_interval_s=1e9)
+    da, db = xr.open_dataset(a), xr.open_dataset(b)
+    for name in da.data_vars:
+        np.testing.assert_array_equal(da[name].values, db[name].values, err_msg=name)
+
+
+def test_phi_skin_changes_a_settling_sphere_within_its_bound():
+    """Re-mapping phi only after 0.05 cells of displacement (u_s refreshed every step) leaves a sphere
+    settling 3 cells in 100 steps within 0.1% of the every-step map. Bound: the map lags by <= 0.05
+    cells = 0.8% of d; the drag depends on the sphere's position on the grid only through the
+    grid-crossing fluctuation, ~1% per cell crossed (Strack & Cook 2007), i.e. <= 0.05% here."""
+    v = {}
+    for remap in (0.0, 0.05):
+        num, units, coupled, particles = build(scene(settling(duration=0.1, remap_displacement_cells=remap)))
+        for _ in range(num.lbm_steps):
+            coupled.step()
+        v[remap] = particles.velocity[0, 2]
+        maps = coupled.remaps
+    assert maps < 0.6 * num.lbm_steps  # the skin skips maps
+    assert abs(v[0.05] / v[0.0] - 1.0) < 1e-3, v

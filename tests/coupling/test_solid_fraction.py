@@ -133,3 +133,22 @@ def test_bad_input_is_refused():
         SolidMapper((4, 4, 4), (True,) * 3, method="exact")
     with pytest.raises(ValueError, match="NaN"):
         map_solid((8, 8, 8), (True,) * 3, np.array([[np.nan, 1, 1]]), [2.0])
+
+
+@pytest.mark.parametrize("method", ["linear", "overlap"])
+def test_velocity_update_on_a_standing_map_equals_a_fresh_map(method):
+    """u_s refreshed from new velocities on the stored pairs (SolidMapper.update_velocity, used between
+    re-maps) equals the u_s of a fresh map at the same positions, to round-off: shared cells, periodic
+    images and spin included."""
+    shape, periodic = (20, 18, 16), (True, True, False)
+    rng = np.random.default_rng(11)
+    x = np.array([[3.0, 9.0, 8.0], [8.2, 9.1, 8.3], [18.5, 2.0, 7.7]])  # a contact; an image across x and y
+    r = np.full(3, 3.0)
+    m = SolidMapper(shape, periodic, method)
+    s = m.map(x, r, rng.normal(0, 0.01, (3, 3)), rng.normal(0, 0.002, (3, 3)))
+    v2, w2 = rng.normal(0, 0.01, (3, 3)), rng.normal(0, 0.002, (3, 3))
+    m.update_velocity(s, v2, w2)
+    fresh = map_solid(shape, periodic, x, r, v2, w2, method=method)
+    assert (s.owners > 1).any()
+    np.testing.assert_array_equal(s.index, fresh.index)
+    np.testing.assert_allclose(s.u_s, fresh.u_s, rtol=0, atol=1e-15)
