@@ -271,7 +271,7 @@ def _row_mix(vs: VelocitySet, odd: bool) -> list[str]:
 
 def _driver(vs: VelocitySet) -> list[str]:
     g = ", ".join(f"g{a}" for a in range(vs.Q))
-    gen = ("ci, c, w, opp, kprm, face_kind, face_val, has_solid, solid_index, B, us, exchange, nt")
+    gen = ("ci, c, w, opp, kprm, face_kind, face_val, has_solid, solid_index, B, us, exchange, nt, acc")
     psm = "bw, sx, sy, sz, ex, ey, ez, ntf"
 
     def pick(ind, z0, z1, y0="y", y1="y + 1"):
@@ -289,9 +289,12 @@ def _driver(vs: VelocitySet) -> list[str]:
         return [f"{ind}bw[{zz}] = B[k]", f"{ind}sx[{zz}] = us[k, 0]", f"{ind}sy[{zz}] = us[k, 1]",
                 f"{ind}sz[{zz}] = us[k, 2]"]
 
-    def add_exchange(ind, zz):
-        return [f"{ind}exchange[k, 0] += ex[{zz}]", f"{ind}exchange[k, 1] += ey[{zz}]",
-                f"{ind}exchange[k, 2] += ez[{zz}]"]
+    def add_exchange(ind, zz):  # added over the n steps of one call, written on the first
+        L = [f"{ind}if acc:"]
+        L += [f"{ind}    exchange[k, {a}] += e{n}[{zz}]" for a, n in enumerate("xyz")]
+        L += [f"{ind}else:"]
+        L += [f"{ind}    exchange[k, {a}] = e{n}[{zz}]" for a, n in enumerate("xyz")]
+        return L
 
     return [
         "@njit(cache=True, parallel=True)",

@@ -158,7 +158,7 @@ class Fluid:
     # -- time stepping ---------------------------------------------------------------------------
     def step(self, n: int = 1, solid=None, check: bool = True) -> None:
         """Advance n steps. ``solid``: psm.Solid or (index, phi, u_s[, exchange]); its exchange
-        (M, 3) is zeroed and then filled with the momentum given by the fluid to the solid,
+        (M, 3) is filled with the momentum given by the fluid to the solid,
         summed over the n steps (solid held fixed). ``check=False`` skips the per-cell validation of
         the solid list (one pass over the lattice) for a list valid by construction (the coupling's
         :class:`solver.coupling.solid_fraction.SolidMapper`, which checks the particles instead)."""
@@ -170,7 +170,8 @@ class Fluid:
                 solid.validate(self.shape)
             elif solid.exchange.shape != (solid.phi.shape[0], 3):
                 raise ValueError(f"solid exchange shape {solid.exchange.shape} != ({solid.phi.shape[0]}, 3)")
-            solid.exchange[...] = 0.0
+            if check or n < 1:  # a checked list may hold slots no cell refers to: keep them at zero
+                solid.exchange[...] = 0.0
             m = solid.phi.shape[0]
             if m == 0:
                 B, us = self._no_B, self._no_us
@@ -188,10 +189,12 @@ class Fluid:
             numba.set_num_threads(1)
         try:
             ntf = self.dtype(1.0 if args[5] else 0.0)
-            for _ in range(int(n)):
+            for step in range(int(n)):
+                # the kernel writes each slot's exchange on the first step (every slot has one cell, and
+                # every cell is visited) and adds to it on the later ones
                 self._gen.aa_step(self._f, *self._g, self._parity, self._bulk_prm, self._forced, self._ci,
                                   self._c, self._w, self._opp, self._prm, self.face_kind, self._fv, args[0],
-                                  args[1], args[2], args[3], args[4], args[5], ntf)
+                                  args[1], args[2], args[3], args[4], args[5], step > 0, ntf)
                 self._parity ^= 1
                 self.time += 1
         finally:

@@ -254,8 +254,9 @@ def _collide_row(buf, out, c, w, prm, rho, ux, uy, uz, usq, uF):
 
 
 @njit(cache=True)
-def _psm_row(buf, out, sidx, x, y, zs, B, us, exchange, nt, c, w, opp, prm, rho, ux, uy, uz, usq):
-    """PSM blend (MISSION eq. 12, psm.py) on the solid cells of a row; fills exchange[k].
+def _psm_row(buf, out, sidx, x, y, zs, B, us, exchange, nt, acc, c, w, opp, prm, rho, ux, uy, uz, usq):
+    """PSM blend (MISSION eq. 12, psm.py) on the solid cells of a row; fills exchange[k] (added to it
+    with ``acc``, else written: each slot has one cell, so the first of n steps needs no zeroed array).
     Pairwise (a, abar): f^eq(rho, u_s) = sym +- anti, likewise f^eq(rho, u) for Noble-Torczynski.
     ``usq`` holds 1.5 u^2 of the fluid velocity (from _collide_row); buffer column j is cell z = zs[j]."""
     Q, nz = buf.shape
@@ -308,9 +309,14 @@ def _psm_row(buf, out, sidx, x, y, zs, B, us, exchange, nt, c, w, opp, prm, rho,
             ex += cx * d
             ey += cy * d
             ez += cz * d
-        exchange[k, 0] += ex
-        exchange[k, 1] += ey
-        exchange[k, 2] += ez
+        if acc:
+            exchange[k, 0] += ex
+            exchange[k, 1] += ey
+            exchange[k, 2] += ez
+        else:
+            exchange[k, 0] = ex
+            exchange[k, 1] = ey
+            exchange[k, 2] = ez
 
 
 @njit(cache=True)
@@ -421,28 +427,30 @@ def _reflect_cols(buf, out, x, y, zs, shape, ci, c, w, opp, face_kind, face_val,
 
 @njit(cache=True)
 def general_row(f, x, y, parity, ci, c, w, opp, prm, face_kind, face_val, has_solid, solid_index, B, us,
-                exchange, nt, zs, buf, out, rho, ux, uy, uz, usq, uF):
+                exchange, nt, acc, zs, buf, out, rho, ux, uy, uz, usq, uF):
     """One AA step of the whole row (x, y), any faces: row buffers of the width of the row."""
     Q, nx, ny, nz = f.shape
     _gather_row(f, x, y, parity, ci, opp, face_kind, buf)
     _moments_row(buf, c, prm, rho, ux, uy, uz)
     _collide_row(buf, out, c, w, prm, rho, ux, uy, uz, usq, uF)
     if has_solid:
-        _psm_row(buf, out, solid_index, x, y, zs, B, us, exchange, nt, c, w, opp, prm, rho, ux, uy, uz, usq)
+        _psm_row(buf, out, solid_index, x, y, zs, B, us, exchange, nt, acc, c, w, opp, prm, rho, ux, uy, uz,
+                 usq)
     _reflect(buf, out, x, y, (nx, ny, nz), ci, c, w, opp, face_kind, face_val, prm, rho, ux, uy, uz, usq)
     _scatter_row(f, x, y, parity, ci, opp, face_kind, out)
 
 
 @njit(cache=True)
 def general_cols(f, x, y, zs, parity, ci, c, w, opp, prm, face_kind, face_val, has_solid, solid_index, B, us,
-                 exchange, nt, buf, out, rho, ux, uy, uz, usq, uF):
+                 exchange, nt, acc, buf, out, rho, ux, uy, uz, usq, uF):
     """One AA step of the cells (x, y, zs[j]) (the z ends of a bulk row), any faces; buffers (Q, len(zs))."""
     Q, nx, ny, nz = f.shape
     _gather_cols(f, x, y, zs, parity, ci, opp, face_kind, buf)
     _moments_row(buf, c, prm, rho, ux, uy, uz)
     _collide_row(buf, out, c, w, prm, rho, ux, uy, uz, usq, uF)
     if has_solid:
-        _psm_row(buf, out, solid_index, x, y, zs, B, us, exchange, nt, c, w, opp, prm, rho, ux, uy, uz, usq)
+        _psm_row(buf, out, solid_index, x, y, zs, B, us, exchange, nt, acc, c, w, opp, prm, rho, ux, uy, uz,
+                 usq)
     _reflect_cols(buf, out, x, y, zs, (nx, ny, nz), ci, c, w, opp, face_kind, face_val, prm, rho, ux, uy, uz,
                   usq)
     _scatter_cols(f, x, y, zs, parity, ci, opp, face_kind, out)

@@ -132,3 +132,23 @@ def _initial_shape(vs, rng, shape):
     u = 0.03 * rng.standard_normal((3,) + shape)
     f = equilibrium(rho, u, vs)
     return f * (1.0 + 0.05 * rng.standard_normal(f.shape))
+
+
+@pytest.mark.parametrize("n", [1, 3])
+def test_trusted_solid_list_writes_every_slot(n):
+    """``check=False`` (a solid list valid by construction: every slot has one cell) skips the zeroing:
+    the kernel writes each slot's exchange on the first step and adds on the later ones, so a buffer
+    full of NaN comes out equal to the checked path's, general path (walls, pressure) included."""
+    faces = FACE_SETS["pressure_z_walls_xy"]
+    out = []
+    for check in (True, False):
+        fl = Fluid(SHAPE, stencil="D3Q19", collision="TRT", tau=0.9, precision="float64", faces=faces,
+                   body_force=(0.0, 1e-4, -1e-4), weighting="noble_torczynski")
+        fl.load_populations(_initial(fl.vs, np.random.default_rng(5)))
+        index, phi, u_s = _solid(np.random.default_rng(6), 0.9, "noble_torczynski")
+        exchange = np.full((phi.size, 3), np.nan) if not check else np.zeros((phi.size, 3))
+        fl.step(n, solid=(index, phi, u_s, exchange), check=check)
+        out.append((fl.populations(), exchange))
+    assert np.isfinite(out[1][1]).all()
+    np.testing.assert_array_equal(out[0][0], out[1][0])
+    np.testing.assert_array_equal(out[0][1], out[1][1])
