@@ -12,7 +12,14 @@ Order of operations of one LBM step ``n -> n + 1`` (lattice time step ``dt``):
    Strack & Cook 2007), the first step uses ``F^0``;
 4. **DEM substeps**: ``dem_substeps`` DEM steps of ``dt / dem_substeps`` (from :mod:`solver.units`)
    with the hydrodynamic loads held constant; contacts and buoyancy-reduced gravity act in the DEM;
-5. **update phi** from the new particle state (step 1 of the next step).
+5. **update phi** from the new particle state (step 1 of the next step). With
+   ``numerics.remap_displacement_cells`` = delta > 0 (a "skin", like a Verlet list's), phi is re-mapped
+   only once some particle has moved more than delta cells (max-norm) since the last map; until then
+   only u_s is refreshed on the standing map (:meth:`SolidMapper.update_velocity`: for a rigid sphere
+   the cells and shares depend on its position alone). phi then lags the particles by at most delta:
+   the solid surface is misplaced by <= delta cells (0.05 cells = 0.8% of d at 6 cells/d; the measured
+   effect on a settling sphere is 2e-4, tests/coupling/test_run.py). delta = 0 (the default) maps
+   every step.
 
 The particles are therefore one LBM step behind the fluid in the force they feel (explicit,
 first-order coupling in time), and the DEM resolves contacts on its own, finer clock. What the
