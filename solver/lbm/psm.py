@@ -24,7 +24,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from numba import njit
+from numba import njit, prange
 
 WEIGHTINGS = ("paper", "noble_torczynski")
 U_S_MAX = 0.3  # lattice units: a solid faster than this breaks the low-Mach expansion of f^eq(u_s)
@@ -41,11 +41,11 @@ def weight(phi: np.ndarray, tau: float, weighting: str) -> np.ndarray:
     raise ValueError(f"weighting={weighting!r} unknown; use one of {WEIGHTINGS}")
 
 
-@njit(cache=True)
+@njit(cache=True, parallel=True)
 def _weight_into(phi, u_s, t, nt, B, us):
     """B(phi) (``nt``: Noble-Torczynski with t = tau - 1/2, else the paper's B = phi) and u_s into the
     kernel's buffers (population dtype), one pass: the fast twin of :func:`weight` (tested equal)."""
-    for k in range(phi.shape[0]):
+    for k in prange(phi.shape[0]):
         ph = phi[k]
         B[k] = ph * t / ((1.0 - ph) + t) if nt else ph
         us[k, 0] = u_s[k, 0]
