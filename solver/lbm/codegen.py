@@ -17,7 +17,8 @@ Functions in each module (x, y: the row; z in [1, nz - 1): the row's bulk; in-pl
 * ``row_even(g_0..g_{Q-1}, x, y, z0, z1, prm)``: read slot a, write f*_a into slot abar, same cell.
 * ``row_odd(g.., x, y, z0, z1, prm)``: read slot abar of cell x - c_a, write f*_a into slot a of
   x + c_a (x, y wrapped periodically; z0 >= 1, z1 <= nz - 1 keep z in the box).
-* ``row_even_psm`` / ``row_odd_psm(..., bw, sx, sy, sz, ex, ey, ez, ntf)``: the same with the PSM
+* ``row_even_mix`` / ``row_odd_mix`` (segments) and ``ends_odd`` (periodic z ends, one call per plane):
+  the same with the PSM
   blend of psm.py on row buffers (weight B, solid velocity, exchanged momentum per z);
   ``ntf`` = 1 adds the Noble-Torczynski bounce-back of the non-equilibrium part, 0 is the paper's.
 
@@ -184,25 +185,17 @@ def _row_even(vs: VelocitySet, psm: bool, forced: bool = True) -> list[str]:
     return L
 
 
-def _row_odd(vs: VelocitySet, psm: bool, forced: bool = True, cell: bool = False) -> list[str]:
+def _row_odd(vs: VelocitySet, psm: bool, forced: bool = True) -> list[str]:
     g, extra = _header(vs, psm)
-    name = ("cell_odd" if cell else "row_odd") + ("_psm" if psm else ("_f" if forced and not cell else ""))
-    if cell:
-        L = ["@njit(**ROW_OPTIONS)", f"def {name}({g}, x, y, z, zc, zm, zp, prm{extra}):",
-             '    """Odd AA step of the one cell (x, y, zc), explicit neighbour planes zm, zp (periodic z',
-             '    ends); z indexes the PSM row buffers."""']
-    else:
-        L = ["@njit(**ROW_OPTIONS)", f"def {name}({g}, x, y0, y1, z0, z1, prm{extra}):",
-             '    """Odd AA step on the cells y0 <= y < y1, 1 <= z0 <= z < z1 <= nz - 1 of plane x: f_a from',
-             '    slot abar of x - c_a, f*_a to slot a of x + c_a (periodic wrap in x and y)."""']
+    name = "row_odd" + ("_psm" if psm else ("_f" if forced else ""))
+    L = ["@njit(**ROW_OPTIONS)", f"def {name}({g}, x, y0, y1, z0, z1, prm{extra}):",
+         '    """Odd AA step on the cells y0 <= y < y1, 1 <= z0 <= z < z1 <= nz - 1 of plane x: f_a from',
+         '    slot abar of x - c_a, f*_a to slot a of x + c_a (periodic wrap in x and y)."""']
     L += _consts(vs, "    ")
     L.append("    nx = g0.shape[0]")
     L.append("    ny = g0.shape[1]")
     L.append("    xm = x - 1 if x > 0 else nx - 1")
     L.append("    xp = x + 1 if x < nx - 1 else 0")
-    if cell:
-        L.append("    ym = y - 1 if y > 0 else ny - 1")
-        L.append("    yp = y + 1 if y < ny - 1 else 0")
     X = {-1: "xm", 0: "x", 1: "xp"}
     Y = {-1: "ym", 0: "y", 1: "yp"}
     Z = {-1: "zm", 0: "zc", 1: "zp"}
@@ -211,17 +204,14 @@ def _row_odd(vs: VelocitySet, psm: bool, forced: bool = True, cell: bool = False
         cx, cy, cz = (int(v) for v in vs.c[b])
         return f"g{b}[{X[cx]}, {Y[cy]}, {Z[cz]}]"
 
-    if cell:
-        ind = "    "
-    else:
-        ind = "            "
-        L.append("    for y in range(y0, y1):")
-        L.append("        ym = y - 1 if y > 0 else ny - 1")
-        L.append("        yp = y + 1 if y < ny - 1 else 0")
-        L.append("        for z in range(z0, z1):")
-        L.append("            zc = np.uintp(z)  # unsigned: no negative-index wrap, the loop vectorises")
-        L.append("            zm = np.uintp(z - 1)")
-        L.append("            zp = np.uintp(z + 1)")
+    ind = "            "
+    L.append("    for y in range(y0, y1):")
+    L.append("        ym = y - 1 if y > 0 else ny - 1")
+    L.append("        yp = y + 1 if y < ny - 1 else 0")
+    L.append("        for z in range(z0, z1):")
+    L.append("            zc = np.uintp(z)  # unsigned: no negative-index wrap, the loop vectorises")
+    L.append("            zm = np.uintp(z - 1)")
+    L.append("            zp = np.uintp(z + 1)")
     # f_a arrives from x - c_a, stored in slot abar there: slot b = abar at x + c_b
     L += [f"{ind}f{a} = {at(vs.opp[a])}" for a in range(vs.Q)]
     L += _body(vs, psm, ind, forced)
@@ -266,6 +256,50 @@ def _row_mix(vs: VelocitySet, odd: bool) -> list[str]:
         L += [ind + x for x in loads]
         L += _body(vs, psm, ind, True)
         L += [ind + x for x in stores]
+    return L
+
+
+def _ends_odd(vs: VelocitySet) -> list[str]:
+    """The two periodic z-end cells (z = 0 and nz - 1) of every bulk row of plane x, odd step, in one
+    call: scalar cells (their z neighbours wrap), plain or PSM by the solid index. One call per plane
+    instead of one per cell: a call passes 2Q array structs and reloads the constants."""
+    g, extra = _header(vs, True)
+    L = ["@njit(**ROW_OPTIONS)",
+         f"def ends_odd({g}, x, prm, face_kind, has_solid, solid_index, B, us, exchange, acc{extra}):",
+         '    """Odd AA step of the periodic z ends of the bulk rows of plane x (see codegen._ends_odd)."""']
+    L += _consts(vs, "    ")
+    L += ["    nx = g0.shape[0]", "    ny = g0.shape[1]", "    nz = g0.shape[2]",
+          "    xm = x - 1 if x > 0 else nx - 1", "    xp = x + 1 if x < nx - 1 else 0"]
+    X = {-1: "xm", 0: "x", 1: "xp"}
+    Y = {-1: "ym", 0: "y", 1: "yp"}
+    Z = {-1: "zm", 0: "zc", 1: "zp"}
+
+    def at(b):
+        cx, cy, cz = (int(v) for v in vs.c[b])
+        return f"g{b}[{X[cx]}, {Y[cy]}, {Z[cz]}]"
+    L += ["    for y in range(ny):",
+          "        if not bulk_row(x, y, nx, ny, nz, face_kind):",
+          "            continue",
+          "        ym = y - 1 if y > 0 else ny - 1",
+          "        yp = y + 1 if y < ny - 1 else 0",
+          "        for e in range(2):",
+          "            z = 0 if e == 0 else nz - 1",
+          "            zc = np.uintp(z)",
+          "            zm = np.uintp((z + nz - 1) % nz)",
+          "            zp = np.uintp((z + 1) % nz)",
+          "            k = solid_index[x, y, z] if has_solid else -1"]
+    ind = "                "
+    L.append("            if k >= 0:")
+    L += [f"{ind}bw[zc] = B[k]"] + [f"{ind}s{n}[zc] = us[k, {a}]" for a, n in enumerate("xyz")]
+    L += [f"{ind}f{a} = {at(vs.opp[a])}" for a in range(vs.Q)]
+    L += _body(vs, True, ind, True)
+    L += [f"{ind}{at(a)} = p{a}" for a in range(vs.Q)]
+    L += [f"{ind}if acc:"] + [f"{ind}    exchange[k, {a}] += e{n}[zc]" for a, n in enumerate("xyz")]
+    L += [f"{ind}else:"] + [f"{ind}    exchange[k, {a}] = e{n}[zc]" for a, n in enumerate("xyz")]
+    L.append("            else:")
+    L += [f"{ind}f{a} = {at(vs.opp[a])}" for a in range(vs.Q)]
+    L += _body(vs, False, ind, True)
+    L += [f"{ind}{at(a)} = p{a}" for a in range(vs.Q)]
     return L
 
 
@@ -325,6 +359,8 @@ def _driver(vs: VelocitySet) -> list[str]:
         "        seg_lo, seg_hi = np.empty(nz, np.int64), np.empty(nz, np.int64)",
         "        seg_psm = np.empty(nz, np.bool_)",
         "        ylo = np.int64(-1)  # first row of the current block of fluid rows (one call per block)",
+        "        if zper and parity == 1:  # the periodic z ends of the plane's bulk rows, one call",
+        f"            ends_odd({g}, x, prm, face_kind, has_solid, solid_index, B, us, exchange, acc, {psm})",
         "        for y in range(ny):",
         "            if not bulk_row(x, y, nx, ny, nz, face_kind):",
         f"                general_row(f, x, y, parity, {gen}, zs_row, buf, out, rho, ux, uy, uz, usq, uF)",
@@ -335,17 +371,6 @@ def _driver(vs: VelocitySet) -> list[str]:
         "                             usqe, uFe)",
         "            elif parity == 0:",
         "                zlo, zhi = 0, nz  # the even step touches no neighbour: whole row",
-        "            else:",
-        "                for ze in (0, nz - 1):",
-        "                    zc = np.uintp(ze)",
-        "                    zm, zp = np.uintp((ze + nz - 1) % nz), np.uintp((ze + 1) % nz)",
-        "                    k = solid_index[x, y, ze] if has_solid else -1",
-        "                    if k >= 0:",
-        *gather_solid("                        ", "ze"),
-        f"                        cell_odd_psm({g}, x, y, ze, zc, zm, zp, prm, {psm})",
-        *add_exchange("                        ", "ze"),
-        "                    else:",
-        f"                        cell_odd({g}, x, y, ze, zc, zm, zp, prm)",
         "            if not has_solid:",
         "                if ylo < 0:",
         "                    ylo = y",
@@ -441,8 +466,7 @@ def generate(vs: VelocitySet) -> str:
          f"Q = {vs.Q}", f"PRM = {prm_layout(vs)!r}",
          "GAP = 8  # fluid gaps of at most GAP cells inside a run of solid cells take the PSM kernel", ""]
     kernels = (_row_even(vs, False, False), _row_odd(vs, False, False), _row_even(vs, False),
-               _row_odd(vs, False), _row_mix(vs, False), _row_mix(vs, True), _row_odd(vs, False, cell=True),
-               _row_odd(vs, True, cell=True), _driver(vs))
+               _row_odd(vs, False), _row_mix(vs, False), _row_mix(vs, True), _ends_odd(vs), _driver(vs))
     for fn in kernels:
         L += ["", *fn, ""]
     return "\n".join(L).rstrip() + "\n"
