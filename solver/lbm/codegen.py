@@ -92,8 +92,9 @@ def _pair_sum(terms: list[str]) -> str:
     return terms[0]
 
 
-def _body(vs: VelocitySet, psm: bool, ind: str, forced: bool = True) -> list[str]:
-    """Straight-line collision of one cell: locals f0..f{Q-1} in, p0..p{Q-1} out (+ PSM blend)."""
+def _body(vs: VelocitySet, psm: bool, ind: str, forced: bool = True, bi: str = "zc") -> list[str]:
+    """Straight-line collision of one cell: locals f0..f{Q-1} in, p0..p{Q-1} out (+ PSM blend; the PSM
+    buffers bw, sx, sy, sz, ex, ey, ez are indexed by the local named ``bi``)."""
     Q = vs.Q
     wcls = weight_classes(vs)
     kof = {a: wcls.index(float(vs.w[a])) for a in range(Q)}
@@ -130,7 +131,7 @@ def _body(vs: VelocitySet, psm: bool, ind: str, forced: bool = True) -> list[str
         L.append(f"p{p} = f{p} - A{p} - B{p}")
         L.append(f"p{p + 1} = f{p + 1} - A{p} + B{p}")
     if psm:
-        L += ["b = bw[zc]", "vx = sx[zc]", "vy = sy[zc]", "vz = sz[zc]",
+        L += [f"b = bw[{bi}]", f"vx = sx[{bi}]", f"vy = sy[{bi}]", f"vz = sz[{bi}]",
               "usqs = k1_5 * (vx * vx + vy * vy + vz * vz)"]
         for k in range(len(wcls)):
             L.append(f"bss{k} = rw{k} - rw{k} * usqs")
@@ -154,7 +155,7 @@ def _body(vs: VelocitySet, psm: bool, ind: str, forced: bool = True) -> list[str
         # exchange = B sum_a c_a (f*_a - f^sol_a) = -B sum_a c_a t_a = B sum_pairs c_i (t_j - t_i)
         for name in "xyz":
             expr = "".join(f" {s} {t}" for s, t in ex[name]).lstrip(" +")
-            L.append(f"e{name}[zc] = b * ({expr})")
+            L.append(f"e{name}[{bi}] = b * ({expr})")
     return [ind + s for s in L]
 
 
@@ -219,22 +220,25 @@ def _row_odd(vs: VelocitySet, psm: bool, forced: bool = True) -> list[str]:
     return L
 
 
-def _row_mix(vs: VelocitySet, odd: bool) -> list[str]:
-    """One row cut into segments: ``seg_psm[s]`` picks the PSM body or the plain (forced) one for
-    cells ``seg_lo[s] <= z < seg_hi[s]``. One call per row: a call passes 2Q array structs and reloads
-    the constants (~150 ns), which short runs of solid cells cannot afford one call each."""
+def _plane_mix(vs: VelocitySet, odd: bool) -> list[str]:
+    """The bulk rows y0 <= y < y1 of plane x, each cut into segments (CSR ``seg_ptr`` per row):
+    ``seg_psm[s]`` picks the PSM body or the plain (forced) one for cells ``seg_lo[s] <= z < seg_hi[s]``
+    of its row. One call per plane: a call passes 2Q array structs and reloads the constants (~150 ns),
+    which neither short runs of solid cells nor rows of ~50 cells can afford one call each. The PSM
+    buffers are flat per plane, cell (y, z) at ``y nz + z``."""
     g, extra = _header(vs, True)
-    name = "row_odd_mix" if odd else "row_even_mix"
-    L = ["@njit(**ROW_OPTIONS)", f"def {name}({g}, x, y, nseg, seg_lo, seg_hi, seg_psm, prm{extra}):",
-         f'    """{"Odd" if odd else "Even"} AA step of row (x, y) by segments (see codegen._row_mix)."""']
+    name = "plane_odd_mix" if odd else "plane_even_mix"
+    L = ["@njit(**ROW_OPTIONS)",
+         f"def {name}({g}, x, y0, y1, seg_ptr, seg_lo, seg_hi, seg_psm, prm{extra}):",
+         f'    """{"Odd" if odd else "Even"} AA step of the bulk rows of plane x by segments '
+         '(codegen._plane_mix)."""']
     L += _consts(vs, "    ")
     X = {-1: "xm", 0: "x", 1: "xp"}
     Y = {-1: "ym", 0: "y", 1: "yp"}
     Z = {-1: "zm", 0: "zc", 1: "zp"}
+    L += ["    nx = g0.shape[0]", "    ny = g0.shape[1]", "    nz = g0.shape[2]"]
     if odd:
-        L += ["    nx = g0.shape[0]", "    ny = g0.shape[1]", "    xm = x - 1 if x > 0 else nx - 1",
-              "    xp = x + 1 if x < nx - 1 else 0", "    ym = y - 1 if y > 0 else ny - 1",
-              "    yp = y + 1 if y < ny - 1 else 0"]
+        L += ["    xm = x - 1 if x > 0 else nx - 1", "    xp = x + 1 if x < nx - 1 else 0"]
 
         def at(b):
             cx, cy, cz = (int(v) for v in vs.c[b])
@@ -244,17 +248,22 @@ def _row_mix(vs: VelocitySet, odd: bool) -> list[str]:
     else:
         loads = [f"f{a} = g{a}[x, y, zc]" for a in range(vs.Q)]
         stores = [f"g{vs.opp[a]}[x, y, zc] = p{a}" for a in range(vs.Q)]
-    ind = "            "
-    L.append("    for s in range(nseg):")
+    L.append("    for y in range(y0, y1):")
+    if odd:
+        L += ["        ym = y - 1 if y > 0 else ny - 1", "        yp = y + 1 if y < ny - 1 else 0"]
+    L.append("        yoff = y * nz")
+    L.append("        for s in range(seg_ptr[y], seg_ptr[y + 1]):")
     for branch, psm in (("if seg_psm[s]:", True), ("else:", False)):
-        L.append(f"        {branch}")
-        L.append("            for z in range(seg_lo[s], seg_hi[s]):")
-        ind = "                "
+        L.append(f"            {branch}")
+        L.append("                for z in range(seg_lo[s], seg_hi[s]):")
+        ind = "                    "
         L.append(f"{ind}zc = np.uintp(z)  # unsigned: no negative-index wrap, the loop vectorises")
+        if psm:
+            L.append(f"{ind}zb = np.uintp(yoff + z)")
         if odd:
             L += [f"{ind}zm = np.uintp(z - 1)", f"{ind}zp = np.uintp(z + 1)"]
         L += [ind + x for x in loads]
-        L += _body(vs, psm, ind, True)
+        L += _body(vs, psm, ind, True, bi="zb")
         L += [ind + x for x in stores]
     return L
 
@@ -334,9 +343,10 @@ def _driver(vs: VelocitySet) -> list[str]:
         "@njit(cache=True, parallel=True)",
         f"def aa_step(f, {g}, parity, prm, forced, {gen}, ntf):",
         '    """One in-place AA step of the lattice (parity 0 even, 1 odd), rows in parallel over x.',
-        "    Bulk rows (kernels.bulk_row): generated kernels, the PSM one (B = 0 on fluid cells) on rows",
-        "    holding solid; periodic z ends by the generated one-cell kernels; the z ends at",
-        '    non-periodic z faces and rows on non-periodic x/y faces take the general path (kernels.py)."""',
+        "    Bulk rows (kernels.bulk_row): the generated row kernels (blocks of rows) without solid, the",
+        "    plane kernel by segments (plain / PSM) with solid; the periodic z ends of the odd step by",
+        "    ends_odd, one call per plane; the z ends at non-periodic z faces and rows on non-periodic",
+        '    x/y faces take the general path (kernels.py)."""',
         "    Q, nx, ny, nz = f.shape",
         "    dt = f.dtype",
         "    zper = face_kind[4] == 0",
@@ -354,16 +364,25 @@ def _driver(vs: VelocitySet) -> list[str]:
         "        oute = np.empty((Q, 2), dt)",
         "        rhoe, uxe, uye, uze, usqe, uFe = (np.empty(2, dt), np.empty(2, dt), np.empty(2, dt),",
         "                                         np.empty(2, dt), np.empty(2, dt), np.empty(2, dt))",
-        "        bw, sx, sy, sz = np.zeros(nz, dt), np.zeros(nz, dt), np.zeros(nz, dt), np.zeros(nz, dt)",
-        "        ex, ey, ez = np.zeros(nz, dt), np.zeros(nz, dt), np.zeros(nz, dt)",
-        "        seg_lo, seg_hi = np.empty(nz, np.int64), np.empty(nz, np.int64)",
-        "        seg_psm = np.empty(nz, np.bool_)",
+        "        # PSM buffers of the plane, cell (y, z) at y nz + z (only cells of PSM segments are read)",
+        "        npl = ny * nz if has_solid else nz",
+        "        bw, sx, sy, sz = np.empty(npl, dt), np.empty(npl, dt), np.empty(npl, dt), np.empty(npl, dt)",
+        "        ex, ey, ez = np.empty(npl, dt), np.empty(npl, dt), np.empty(npl, dt)",
+        "        # segments per row <= 2 (nz // (GAP + 2) + 2) + 1: a PSM segment and the fluid run after it",
+        "        # span more than GAP + 1 cells",
+        "        mseg = ny * (2 * (nz // (GAP + 2)) + 5) if has_solid else 1",
+        "        seg_lo, seg_hi = np.empty(mseg, np.int64), np.empty(mseg, np.int64)",
+        "        seg_psm = np.empty(mseg, np.bool_)",
+        "        seg_ptr = np.zeros(ny + 1, np.int64)",
         "        ylo = np.int64(-1)  # first row of the current block of fluid rows (one call per block)",
         "        if zper and parity == 1:  # the periodic z ends of the plane's bulk rows, one call",
         f"            ends_odd({g}, x, prm, face_kind, has_solid, solid_index, B, us, exchange, acc, {psm})",
+        "        nseg = 0",
+        "        seg_ptr[0] = 0",
         "        for y in range(ny):",
         "            if not bulk_row(x, y, nx, ny, nz, face_kind):",
         f"                general_row(f, x, y, parity, {gen}, zs_row, buf, out, rho, ux, uy, uz, usq, uF)",
+        "                seg_ptr[y + 1] = nseg",
         "                continue",
         "            zlo, zhi = 1, nz - 1",
         "            if not zper:",
@@ -378,25 +397,12 @@ def _driver(vs: VelocitySet) -> list[str]:
         *pick("                    ", "zlo", "zhi", "ylo", "y + 1"),
         "                    ylo = np.int64(-1)",
         "                continue",
-        "            # PSM row, cut into runs: a run of solid cells (fluid gaps of at most GAP cells",
-        "            # merged into it, B = 0 there: the blend is then the identity, p + 0 t = p exactly)",
-        "            # takes the PSM kernel, a run of fluid cells the plain one. A row of fluid only joins",
-        "            # the block of fluid rows before it (one plain call per block).",
-        "            zf = zlo",
-        "            while zf < zhi and solid_index[x, y, zf] < 0:",
-        "                zf += 1",
-        "            if zf == zhi:",
-        "                if ylo < 0:",
-        "                    ylo = y",
-        "                if y == ny - 1 or not bulk_row(x, y + 1, nx, ny, nz, face_kind):",
-        *pick("                    ", "zlo", "zhi", "ylo", "y + 1"),
-        "                    ylo = np.int64(-1)",
-        "                continue",
-        "            if ylo >= 0:  # flush the block of fluid rows before this one",
-        *pick("                ", "zlo", "zhi", "ylo", "y"),
-        "                ylo = np.int64(-1)",
+        "            # PSM plane: each bulk row cut into runs. A run of solid cells (fluid gaps of at most",
+        "            # GAP cells merged into it, B = 0 there: the blend is then the identity, p + 0 t = p",
+        "            # exactly) takes the PSM body, a run of fluid cells the plain one; all the rows of the",
+        "            # plane in one call after this loop.",
+        "            yoff = y * nz",
         "            z = zlo",
-        "            nseg = 0",
         "            while z < zhi:",
         "                z0 = z",
         "                while z < zhi and solid_index[x, y, z] < 0:",
@@ -413,31 +419,36 @@ def _driver(vs: VelocitySet) -> list[str]:
         "                while z < zhi:",
         "                    k = solid_index[x, y, z]",
         "                    if k >= 0:",
-        *gather_solid("                        ", "z"),
+        *gather_solid("                        ", "yoff + z"),
         "                        last = z",
         "                    elif z - last > GAP:",
         "                        break",
         "                    else:",
-        "                        bw[z] = 0",
-        "                        sx[z] = 0",
-        "                        sy[z] = 0",
-        "                        sz[z] = 0",
+        "                        bw[yoff + z] = 0",
+        "                        sx[yoff + z] = 0",
+        "                        sy[yoff + z] = 0",
+        "                        sz[yoff + z] = 0",
         "                    z += 1",
         "                z = last + 1",
         "                seg_lo[nseg] = z0",
         "                seg_hi[nseg] = z",
         "                seg_psm[nseg] = True",
         "                nseg += 1",
+        "            seg_ptr[y + 1] = nseg",
+        "        if has_solid:",
+        "            y0 = np.int64(0)",
         "            if parity == 0:",
-        f"                row_even_mix({g}, x, y, nseg, seg_lo, seg_hi, seg_psm, prm, {psm})",
+        f"                plane_even_mix({g}, x, y0, ny, seg_ptr, seg_lo, seg_hi, seg_psm, prm, {psm})",
         "            else:",
-        f"                row_odd_mix({g}, x, y, nseg, seg_lo, seg_hi, seg_psm, prm, {psm})",
-        "            for s in range(nseg):",
-        "                if seg_psm[s]:",
-        "                    for zz in range(seg_lo[s], seg_hi[s]):",
-        "                        k = solid_index[x, y, zz]",
-        "                        if k >= 0:",
-        *add_exchange("                            ", "zz"),
+        f"                plane_odd_mix({g}, x, y0, ny, seg_ptr, seg_lo, seg_hi, seg_psm, prm, {psm})",
+        "            for y in range(ny):",
+        "                yoff = y * nz",
+        "                for s in range(seg_ptr[y], seg_ptr[y + 1]):",
+        "                    if seg_psm[s]:",
+        "                        for zz in range(seg_lo[s], seg_hi[s]):",
+        "                            k = solid_index[x, y, zz]",
+        "                            if k >= 0:",
+        *add_exchange("                                ", "yoff + zz"),
     ]
 
 
@@ -466,7 +477,7 @@ def generate(vs: VelocitySet) -> str:
          f"Q = {vs.Q}", f"PRM = {prm_layout(vs)!r}",
          "GAP = 8  # fluid gaps of at most GAP cells inside a run of solid cells take the PSM kernel", ""]
     kernels = (_row_even(vs, False, False), _row_odd(vs, False, False), _row_even(vs, False),
-               _row_odd(vs, False), _row_mix(vs, False), _row_mix(vs, True), _ends_odd(vs), _driver(vs))
+               _row_odd(vs, False), _plane_mix(vs, False), _plane_mix(vs, True), _ends_odd(vs), _driver(vs))
     for fn in kernels:
         L += ["", *fn, ""]
     return "\n".join(L).rstrip() + "\n"

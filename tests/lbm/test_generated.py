@@ -25,7 +25,8 @@ def test_loop_bodies_have_no_carried_values(vs):
     loop): a name clash between a constant and a per-cell value would silently mix cells."""
     tree = ast.parse(codegen.generate(vs))
     checked = 0
-    for fn in (n for n in tree.body if isinstance(n, ast.FunctionDef) and n.name.startswith("row_")):
+    kernels = ("row_", "plane_")
+    for fn in (n for n in tree.body if isinstance(n, ast.FunctionDef) and n.name.startswith(kernels)):
         loop = next(n for n in ast.walk(fn) if isinstance(n, ast.For) and n.target.id == "z")
         assigned = {t.id for s in loop.body for t in getattr(s, "targets", []) if isinstance(t, ast.Name)}
         seen = set()
@@ -65,20 +66,22 @@ def test_bulk_loop_vectorises_without_promotion(name, dtype):
 
 @pytest.mark.skipif(not NOALIAS, reason="this Numba has no noalias flag: kernels run unvectorised")
 def test_psm_loop_vectorises():
-    """The segment kernel (codegen._row_mix): both its PSM and its plain z loop vectorise, in float32."""
+    """The plane kernel by segments (codegen._plane_mix): both its PSM and its plain z loop vectorise,
+    in float32."""
     src = codegen.generate(D3Q15)
     tree = ast.parse(src)
-    fn = next(n for n in tree.body if isinstance(n, ast.FunctionDef) and n.name == "row_odd_mix")
+    fn = next(n for n in tree.body if isinstance(n, ast.FunctionDef) and n.name == "plane_odd_mix")
     fn.decorator_list = []
     ns = {"np": np}
     exec(compile(ast.Module(body=[fn], type_ignores=[]), "<generated>", "exec"), ns)
-    kern = njit(**{k: v for k, v in ROW_OPTIONS.items() if k != "cache"})(ns["row_odd_mix"])
+    kern = njit(**{k: v for k, v in ROW_OPTIONS.items() if k != "cache"})(ns["plane_odd_mix"])
     g = [np.ones((3, 3, 16), np.float32) / 15 for _ in range(15)]
-    row = [np.zeros(16, np.float32) for _ in range(7)]
+    row = [np.zeros(3 * 16, np.float32) for _ in range(7)]
+    seg_ptr = np.array([0, 0, 2, 2])
     seg_lo, seg_hi = np.array([1, 8]), np.array([8, 15])
     seg_psm = np.array([True, False])
-    kern(*g, 1, 1, 2, seg_lo, seg_hi, seg_psm, codegen.make_prm(D3Q15, 1.6, 1.6, (0, 0, 0), np.float32), *row,
-         np.float32(1))
+    prm = codegen.make_prm(D3Q15, 1.6, 1.6, (0, 0, 0), np.float32)
+    kern(*g, 1, 0, 3, seg_ptr, seg_lo, seg_hi, seg_psm, prm, *row, np.float32(1))
     ir = kern.inspect_llvm(kern.signatures[0])
     assert re.search(r"<\d+ x float>", ir) and "fpext" not in ir
     assert len(re.findall(r"^vector\.body\d*:", ir, re.M)) >= 2, "one of the two z loops did not vectorise"
