@@ -119,8 +119,9 @@ def layer_stress_reference(
     return s / volume
 
 
-def layer_stress(position, layer, n_layers, volume, ci, cj, cpoint, cforce, box_lo, box_hi, periodic):
-    """Vectorised :func:`layer_stress_reference` (one ``bincount`` per tensor component)."""
+def _branches(position, ci, cj, cpoint, cforce, box_lo, box_hi, periodic):
+    """Branch vectors of every contact (minimum image): ``bi`` from particle i, and for particle pairs
+    (``pair = cj >= 0``; a wall contact counts for i only) ``bj`` from j, which feels ``fj = -f``."""
     ci = np.asarray(ci)
     cj = np.asarray(cj)
     cforce = np.asarray(cforce, dtype=float)
@@ -128,8 +129,13 @@ def layer_stress(position, layer, n_layers, volume, ci, cj, cpoint, cforce, box_
     bi = minimum_image(cpoint - position[ci], box_lo, box_hi, periodic)
     pair = cj >= 0
     bj = minimum_image(cpoint[pair] - position[cj[pair]], box_lo, box_hi, periodic)
+    return ci, cj, pair, bi, bj, cforce, -cforce[pair]
+
+
+def layer_stress(position, layer, n_layers, volume, ci, cj, cpoint, cforce, box_lo, box_hi, periodic):
+    """Vectorised :func:`layer_stress_reference` (one ``bincount`` per tensor component)."""
+    ci, cj, pair, bi, bj, cforce, fj = _branches(position, ci, cj, cpoint, cforce, box_lo, box_hi, periodic)
     li, lj = layer[ci], layer[cj[pair]]
-    fj = -cforce[pair]
     s = np.empty((n_layers, 3, 3))
     for a in range(3):
         for b in range(3):
@@ -162,14 +168,7 @@ def slab_stress(position, slab_lo, slab_hi, volume, ci, cj, cpoint, cforce, box_
     ``slab_lo``, ``slab_hi`` (n,) heights [m]; each branch segment ``x_p -> x_c`` enters slab ``k`` with
     the fraction of its z extent inside it.
     """
-    ci = np.asarray(ci)
-    cj = np.asarray(cj)
-    cforce = np.asarray(cforce, dtype=float)
-    cpoint = np.asarray(cpoint, dtype=float)
-    bi = minimum_image(cpoint - position[ci], box_lo, box_hi, periodic)
-    pair = cj >= 0
-    bj = minimum_image(cpoint[pair] - position[cj[pair]], box_lo, box_hi, periodic)
-    fj = -cforce[pair]
+    ci, cj, pair, bi, bj, cforce, fj = _branches(position, ci, cj, cpoint, cforce, box_lo, box_hi, periodic)
     zi, zj = position[ci, 2], position[cj[pair], 2]
     n = len(slab_lo)
     s = np.empty((n, 3, 3))

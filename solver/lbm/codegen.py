@@ -171,6 +171,29 @@ def _consts(vs, ind) -> list[str]:
     return [ind + s for s in L]
 
 
+def _odd_at(vs: VelocitySet):
+    """``at(b)``: the odd step's access to slot b of cell x + c_b (f_a arrives from x - c_a, stored in
+    slot abar there), with the neighbour indices named xm/x/xp, ym/y/yp, zm/zc/zp."""
+    X = {-1: "xm", 0: "x", 1: "xp"}
+    Y = {-1: "ym", 0: "y", 1: "yp"}
+    Z = {-1: "zm", 0: "zc", 1: "zp"}
+
+    def at(b):
+        cx, cy, cz = (int(v) for v in vs.c[b])
+        return f"g{b}[{X[cx]}, {Y[cy]}, {Z[cz]}]"
+    return at
+
+
+def _store_exchange(ind: str, zz: str) -> list[str]:
+    """Slot k's exchange from the buffers at ``zz``: added over the n steps of one call, written on
+    the first (every slot has one cell, so no zeroing pass is needed)."""
+    L = [f"{ind}if acc:"]
+    L += [f"{ind}    exchange[k, {a}] += e{n}[{zz}]" for a, n in enumerate("xyz")]
+    L += [f"{ind}else:"]
+    L += [f"{ind}    exchange[k, {a}] = e{n}[{zz}]" for a, n in enumerate("xyz")]
+    return L
+
+
 def _row_even(vs: VelocitySet, psm: bool, forced: bool = True) -> list[str]:
     g, extra = _header(vs, psm)
     name = "row_even_psm" if psm else ("row_even_f" if forced else "row_even")
@@ -197,13 +220,7 @@ def _row_odd(vs: VelocitySet, psm: bool, forced: bool = True) -> list[str]:
     L.append("    ny = g0.shape[1]")
     L.append("    xm = x - 1 if x > 0 else nx - 1")
     L.append("    xp = x + 1 if x < nx - 1 else 0")
-    X = {-1: "xm", 0: "x", 1: "xp"}
-    Y = {-1: "ym", 0: "y", 1: "yp"}
-    Z = {-1: "zm", 0: "zc", 1: "zp"}
-
-    def at(b):
-        cx, cy, cz = (int(v) for v in vs.c[b])
-        return f"g{b}[{X[cx]}, {Y[cy]}, {Z[cz]}]"
+    at = _odd_at(vs)
 
     ind = "            "
     L.append("    for y in range(y0, y1):")
@@ -233,16 +250,10 @@ def _plane_mix(vs: VelocitySet, odd: bool) -> list[str]:
          f'    """{"Odd" if odd else "Even"} AA step of the bulk rows of plane x by segments '
          '(codegen._plane_mix)."""']
     L += _consts(vs, "    ")
-    X = {-1: "xm", 0: "x", 1: "xp"}
-    Y = {-1: "ym", 0: "y", 1: "yp"}
-    Z = {-1: "zm", 0: "zc", 1: "zp"}
     L += ["    nx = g0.shape[0]", "    ny = g0.shape[1]", "    nz = g0.shape[2]"]
     if odd:
         L += ["    xm = x - 1 if x > 0 else nx - 1", "    xp = x + 1 if x < nx - 1 else 0"]
-
-        def at(b):
-            cx, cy, cz = (int(v) for v in vs.c[b])
-            return f"g{b}[{X[cx]}, {Y[cy]}, {Z[cz]}]"
+        at = _odd_at(vs)
         loads = [f"f{a} = {at(vs.opp[a])}" for a in range(vs.Q)]
         stores = [f"{at(a)} = p{a}" for a in range(vs.Q)]
     else:
@@ -279,13 +290,7 @@ def _ends_odd(vs: VelocitySet) -> list[str]:
     L += _consts(vs, "    ")
     L += ["    nx = g0.shape[0]", "    ny = g0.shape[1]", "    nz = g0.shape[2]",
           "    xm = x - 1 if x > 0 else nx - 1", "    xp = x + 1 if x < nx - 1 else 0"]
-    X = {-1: "xm", 0: "x", 1: "xp"}
-    Y = {-1: "ym", 0: "y", 1: "yp"}
-    Z = {-1: "zm", 0: "zc", 1: "zp"}
-
-    def at(b):
-        cx, cy, cz = (int(v) for v in vs.c[b])
-        return f"g{b}[{X[cx]}, {Y[cy]}, {Z[cz]}]"
+    at = _odd_at(vs)
     L += ["    for y in range(ny):",
           "        if not bulk_row(x, y, nx, ny, nz, face_kind):",
           "            continue",
@@ -303,8 +308,7 @@ def _ends_odd(vs: VelocitySet) -> list[str]:
     L += [f"{ind}f{a} = {at(vs.opp[a])}" for a in range(vs.Q)]
     L += _body(vs, True, ind, True)
     L += [f"{ind}{at(a)} = p{a}" for a in range(vs.Q)]
-    L += [f"{ind}if acc:"] + [f"{ind}    exchange[k, {a}] += e{n}[zc]" for a, n in enumerate("xyz")]
-    L += [f"{ind}else:"] + [f"{ind}    exchange[k, {a}] = e{n}[zc]" for a, n in enumerate("xyz")]
+    L += _store_exchange(ind, "zc")
     L.append("            else:")
     L += [f"{ind}f{a} = {at(vs.opp[a])}" for a in range(vs.Q)]
     L += _body(vs, False, ind, True)
@@ -332,12 +336,7 @@ def _driver(vs: VelocitySet) -> list[str]:
         return [f"{ind}bw[{zz}] = B[k]", f"{ind}sx[{zz}] = us[k, 0]", f"{ind}sy[{zz}] = us[k, 1]",
                 f"{ind}sz[{zz}] = us[k, 2]"]
 
-    def add_exchange(ind, zz):  # added over the n steps of one call, written on the first
-        L = [f"{ind}if acc:"]
-        L += [f"{ind}    exchange[k, {a}] += e{n}[{zz}]" for a, n in enumerate("xyz")]
-        L += [f"{ind}else:"]
-        L += [f"{ind}    exchange[k, {a}] = e{n}[{zz}]" for a, n in enumerate("xyz")]
-        return L
+    add_exchange = _store_exchange
 
     return [
         "@njit(cache=True, parallel=True)",
