@@ -2,7 +2,9 @@
 
 Dims ``gradient`` (the configured hydraulic gradient across the bed, ascending), ``layer`` (1 = top),
 ``time``. Variables ``effective_stress_zz(gradient, layer, time)`` [Pa], ``layer_depth(layer)`` [m],
-``bed_height``, ``measured_gradient``, ``darcy_velocity``, ``porosity`` ``(gradient, time)``;
+``bed_height``, ``measured_gradient``, ``darcy_velocity``, ``porosity``, ``lid_pressure`` (the DEM lid's
+push on the grains: > 0 once the bed has reached the top of the column), ``bed_dispersed``
+``(gradient, time)``;
 ``terzaghi_stress_zz`` (Terzaghi's principle on the actual specimen), ``buoyant_weight_above``,
 ``excess_pore_pressure``, ``seepage_force_above``, ``love_weber_zz_by_centre``, ``layer_displacement``
 ``(gradient, layer, time)`` (definitions: :mod:`analysis.stress`); global
@@ -28,7 +30,7 @@ import xarray as xr
 
 from analysis.stress import BED_DISPERSED_ATTRS
 
-PER_TIME = ("bed_height", "measured_gradient", "darcy_velocity", "porosity")
+PER_TIME = ("bed_height", "measured_gradient", "darcy_velocity", "porosity", "lid_pressure")
 # per (layer, time) in each stress file, stacked to (gradient, layer, time) with the stress file's
 # units and long_name: Terzaghi on the actual specimen and the checks behind it (analysis/stress.py)
 PER_LAYER = ("terzaghi_stress_zz", "buoyant_weight_above", "excess_pore_pressure", "seepage_force_above",
@@ -119,6 +121,8 @@ def collect(gradients: list[float], datasets: list[xr.Dataset], names: list[str]
             "darcy_velocity": var(("gradient", "time"), stack("darcy_velocity"), "m s-1",
                                   "superficial (Darcy) velocity inside the bed"),
             "porosity": var(("gradient", "time"), porosity, "1", "bulk porosity of the bed interior"),
+            "lid_pressure": var(("gradient", "time"), stack("lid_pressure"), "Pa",
+                                ref["lid_pressure"].attrs["long_name"]),
             "bed_dispersed": xr.Variable(("gradient", "time"), np.stack([
                 np.asarray(ds["bed_dispersed"].values, np.int8) if "bed_dispersed" in ds.variables
                 else np.zeros(ds.sizes["time"], np.int8) for ds in datasets]), dict(BED_DISPERSED_ATTRS)),

@@ -13,6 +13,10 @@ At one output time (the plots' profile time):
   collapsed toward zero: the bed-mean ``sigma'_zz`` is at most 15 % of its value without flow,
   ``sum_k sigma'_k <= 0.15 sum_k gamma' z_k`` (``gamma' = i_c gamma_w``; Terzaghi: zero above i_c).
 
+In both regimes the bed must stand free of the DEM lid at that time (``lid_pressure`` = 0): a bed pressed
+against the top of the column is confined, and its height and stresses then measure the lid, not the
+seepage.
+
 ``i`` is the configured gradient across the bed, ``i_c`` the sweep's ``critical_gradient_theory``.
 
 CLI: ``python -m analysis.floors results/sweep.nc [--time 0.2]`` prints one line per gradient and exits
@@ -46,6 +50,7 @@ class GradientFloor:
     terzaghi: np.ndarray            # Terzaghi on the specimen per layer [Pa]
     line: np.ndarray                # max(0, (i_c - i) gamma_w z) per layer [Pa]
     at_rest: np.ndarray             # gamma' z per layer [Pa]
+    lid_pressure: float = 0.0       # the DEM lid's push on the grains per area [Pa] (> 0: confined)
     failures: list[str] = field(default_factory=list)
 
     @property
@@ -80,6 +85,8 @@ def evaluate(sweep: xr.Dataset, time: float | None = None) -> list[GradientFloor
     gamma_w = float(sweep.attrs["fluid_density"]) * float(sweep.attrs["gravity"])
     depth = np.asarray(sweep["layer_depth"].values, dtype=float)
     rows = []
+    lid = (np.asarray(sweep["lid_pressure"].values, dtype=float) if "lid_pressure" in sweep.variables
+           else np.zeros(sweep["bed_height"].shape))
     for n, g in enumerate(np.asarray(sweep["gradient"].values, dtype=float)):
         H = np.asarray(sweep["bed_height"].values[n], dtype=float)
         row = GradientFloor(
@@ -91,7 +98,12 @@ def evaluate(sweep: xr.Dataset, time: float | None = None) -> list[GradientFloor
             terzaghi=np.asarray(sweep["terzaghi_stress_zz"].values[n, :, k], dtype=float),
             line=np.maximum(0.0, (i_c - g) * gamma_w * depth),
             at_rest=i_c * gamma_w * depth,
+            lid_pressure=float(lid[n, k]),
         )
+        if row.regime != "transition" and row.lid_pressure > 0.0:
+            row.failures.append(f"grains press on the DEM lid (lid pressure {row.lid_pressure:.3g} Pa): the "
+                                "bed is confined; evaluate an earlier --time or raise "
+                                "column.headroom_diameters")
         if row.regime == "below":
             if not abs(row.height_change) < MAX_HEIGHT_CHANGE:
                 row.failures.append(f"bed height changed by {100 * row.height_change:.3f} % (floor: < 0.5 %)")

@@ -1,6 +1,7 @@
 """Figures of the sand-boiling sweep from ``results/sweep.nc`` (matplotlib, Agg backend).
 
-* ``bed_height.png`` — bed height against time for each gradient (the paper's Fig. 5);
+* ``bed_height.png`` — bed height against time for each gradient (the paper's Fig. 5); hollow circles
+  mark outputs where the grains no longer form a bed, triangles those where grains press on the DEM lid;
 * ``stress_profile.png`` — layer effective stress against depth at one time, with Terzaghi's
   line ``sigma'_zz(z) = (i_c - i) gamma_w z`` (``gamma_w = rho_f g``; the buoyant unit weight is
   ``gamma' = (Gs - 1)(1 - n) gamma_w = i_c gamma_w``), clipped at zero (the paper's Fig. 6), and
@@ -54,11 +55,12 @@ _GRADIENT_CMAP = ListedColormap(plt.get_cmap("plasma")(np.linspace(0.0, 0.85, 25
 
 def _colorbar(fig, ax, cmap, norm, i_c):
     sm = plt.cm.ScalarMappable(cmap=cmap, norm=norm)
-    cb = fig.colorbar(sm, ax=ax, pad=0.02)
+    cb = fig.colorbar(sm, ax=ax, pad=0.06)
     cb.set_label("hydraulic gradient i [-]")
     if norm.vmin <= i_c <= norm.vmax:
         cb.ax.axhline(i_c, color="k", lw=1.5)
-        cb.ax.text(1.6, i_c, r"$i_c$", transform=cb.ax.get_yaxis_transform(), va="center")
+        # left of the bar: the tick labels on its right would overlap a label there
+        cb.ax.text(-0.25, i_c, r"$i_c$", transform=cb.ax.get_yaxis_transform(), va="center", ha="right")
     return cb
 
 
@@ -89,8 +91,15 @@ def make_plots(sweep: xr.Dataset, outdir: str | os.PathLike, time: float | None 
         ax.plot(t, 100 * H[n], color=cmap(norm(gi)), lw=1.8, label=f"i = {gi:.3g}")
         if dispersed[n].any():  # no bed: the extent of the solid (analysis/bed.py)
             ax.plot(t[dispersed[n]], 100 * H[n][dispersed[n]], "o", mfc="none", color=cmap(norm(gi)), ms=6)
+    at_lid = (np.asarray(sweep["lid_pressure"].values, dtype=float) > 0.0 if "lid_pressure" in sweep.variables
+              else np.zeros(H.shape, dtype=bool))
+    for n, gi in enumerate(g):
+        if at_lid[n].any():  # the bed is confined from here on: its height no longer measures expansion
+            ax.plot(t[at_lid[n]], 100 * H[n][at_lid[n]], "v", color=cmap(norm(gi)), ms=5)
     marker = (ax.plot([], [], "o", mfc="none", color="0.3", label="grains dispersed: extent of the solid")
               if dispersed.any() else [])
+    marker += (ax.plot([], [], "v", color="0.3", ms=5, label="grains press on the lid (headroom spent)")
+               if at_lid.any() else [])
     ax.set_xlabel("time t [s]")
     ax.set_ylabel("bed height H [cm]")
     ax.set_title(f"Bed height under upward seepage ($i_c$ = {i_c:.3f})")
@@ -263,6 +272,19 @@ def _report(sweep, path: Path, k: int, i_c: float, gamma_w: float, expansion: np
     for n, r in enumerate(rows):
         if r.regime == "below":
             lines.append(f"| {r.gradient:.4g} | {fmt(by_centre[n] / r.terzaghi)} |")
+    # outputs where grains press on the DEM lid (analysis/stress.py, lid_pressure)
+    lines += ["", "## Bed against the lid", ""]
+    if "lid_pressure" in sweep.variables:
+        t_all = np.asarray(sweep["time"].values, dtype=float)
+        lid = np.asarray(sweep["lid_pressure"].values, dtype=float)
+        for n, r in enumerate(rows):
+            if (lid[n] > 0).any():
+                first = int(np.argmax(lid[n] > 0))
+                lines.append(f"- i = {r.gradient:.4g}: grains press on the lid from t = {t_all[first]:.4g} s "
+                             f"(lid pressure {lid[n, k]:.3g} Pa at t = {t_k:.4g} s): the column's headroom "
+                             "is spent, the bed is confined and its height no longer measures expansion")
+    if lines[-1] == "":
+        lines.append("no grain reached the lid")
     # what the seepage runs warned about (solver.coupling.run; sweep attribute run_warnings)
     warned = json.loads(str(sweep.attrs.get("run_warnings", "{}")))
     lines += ["", "## Run warnings", ""]

@@ -72,6 +72,9 @@ BED_DISPERSED_ATTRS = {
     "flag_values": np.array([0, 1], np.int8), "flag_meanings": "bed dispersed", "units": "1",
 }
 
+# the DEM lid: the top wall (face z+) of the particle box; a wall contact of the run file has j = -1 - face
+LID_FACE = 5
+
 
 # ----------------------------------------------------------------------------------------------------
 # geometry helpers
@@ -321,12 +324,15 @@ def analyse_run(run: xr.Dataset, n_layers: int = 5) -> xr.Dataset:
     weight_above = np.empty((n_layers, time.size))
     pore = np.empty((n_layers, time.size))
     seepage_above = np.empty((n_layers, time.size))
+    lid_pressure = np.empty(time.size)
     for t in range(time.size):
         z_t = position[t, :, 2]
         shift[:, t] = np.bincount(layer, weights=z_t - position[0, :, 2], minlength=n_layers) / counts
         lo, hi = layer_bottom + shift[:, t], layer_top + shift[:, t]
         sl = slice(offsets[t], offsets[t + 1])
         args = (ci[sl], cj[sl], cpoint[sl], cforce[sl], box_lo, box_hi, periodic)
+        # the lid's push on the grains: minus the z force on every grain from the z+ wall, per area
+        lid_pressure[t] = -float(cforce[sl][cj[sl] == -1 - LID_FACE, 2].sum()) / area + 0.0
         s = slab_stress(position[t], lo, hi, volume, *args)
         s = 0.5 * (s + s.transpose(0, 2, 1))
         for k, (a, b) in enumerate(_COMPONENT_INDEX):
@@ -388,6 +394,10 @@ def analyse_run(run: xr.Dataset, n_layers: int = 5) -> xr.Dataset:
             "porosity": var(("time",), bed["porosity"], "1", "bulk porosity of the bed interior"),
             "bed_dispersed": xr.Variable(("time",), bed["dispersed"].astype(np.int8),
                                          dict(BED_DISPERSED_ATTRS)),
+            "lid_pressure": var(("time",), lid_pressure, "Pa",
+                                "downward force of the DEM lid (top wall of the particle box) on the "
+                                "grains per cross-section area; > 0: grains press on the lid, the "
+                                "column's headroom is spent"),
             "measured_gradient": var(("time",), grad, "1",
                                      "hydraulic gradient across the bed from excess pressure at its bottom "
                                      "and surface"),

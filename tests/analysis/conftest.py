@@ -4,10 +4,11 @@ The bed is a simple-cubic stack of ``m x m`` columns of ``n`` touching spheres (
 floor ``z = 0``, in static equilibrium under buoyancy-reduced gravity: the contact between levels ``k``
 and ``k+1`` carries the buoyant weight of the ``n - k - 1`` spheres above it, the floor carries ``n``
 weights. Optionally every horizontal x-neighbour pair is squeezed by a force ``P`` (across the periodic
-seam, or against the side walls when x is walled). The excess pressure is linear,
-``p(z) = i rho_f g (H - z)``, so the measured gradient is ``i`` exactly, and each sphere carries the
-matching seepage force ``i rho_f g d^3`` upward (its share ``d^3`` of the bed volume, Terzaghi's seepage
-force ``i gamma_w`` per unit volume).
+seam, or against the side walls when x is walled), and optionally a lid (the z+ wall, at the top of
+the stack) pushes every column down with a force ``L``, which every contact below it then carries too.
+The excess pressure is linear, ``p(z) = i rho_f g (H - z)``, so the measured gradient is ``i`` exactly,
+and each sphere carries the matching seepage force ``i rho_f g d^3`` upward (its share ``d^3`` of the
+bed volume, Terzaghi's seepage force ``i gamma_w`` per unit volume).
 """
 
 from __future__ import annotations
@@ -20,7 +21,7 @@ import xarray as xr
 
 from solver.io.netcdf import write_netcdf_atomic
 
-FACE_X_MINUS, FACE_X_PLUS, FACE_Z_MINUS = 0, 1, 4
+FACE_X_MINUS, FACE_X_PLUS, FACE_Z_MINUS, FACE_Z_PLUS = 0, 1, 4, 5
 
 
 @dataclass
@@ -47,6 +48,7 @@ def make_sc_run(
     gradient=(0.0, 0.5, 1.0),
     darcy=(0.0, 1e-3, 2e-3),
     lateral_force: float = 0.0,
+    lid_force: float = 0.0,
     periodic_x: bool = True,
     box_height: float | None = None,
     cells_per_diameter: int = 4,
@@ -82,13 +84,16 @@ def make_sc_run(
                 for iy in range(m):
                     x, y = (ix + 0.5) * d, (iy + 0.5) * d
                     for k in range(n - 1):
-                        mag = load[t] * (n - k - 1) * weight  # on the upper sphere, upward
+                        mag = load[t] * (n - k - 1) * weight + lid_force  # on the upper sphere, upward
                         lower, upper = pid(ix, iy, k), pid(ix, iy, k + 1)
                         if (ix + iy + k) % 2 == 0:   # both orderings of (i, j) occur
                             add(upper, lower, (0, 0, mag), (x, y, (k + 1) * d))
                         else:
                             add(lower, upper, (0, 0, -mag), (x, y, (k + 1) * d))
-                    add(pid(ix, iy, 0), -1 - FACE_Z_MINUS, (0, 0, load[t] * n * weight), (x, y, 0.0))
+                    add(pid(ix, iy, 0), -1 - FACE_Z_MINUS, (0, 0, load[t] * n * weight + lid_force),
+                        (x, y, 0.0))
+                    if lid_force:
+                        add(pid(ix, iy, n - 1), -1 - FACE_Z_PLUS, (0, 0, -lid_force), (x, y, n * d))
         if lateral_force:
             for ix in range(m):
                 for iy in range(m):

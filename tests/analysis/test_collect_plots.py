@@ -47,6 +47,7 @@ def test_sweep_contract(sweep_path):
             "darcy_velocity": ("gradient", "time"),
             "porosity": ("gradient", "time"),
             "bed_dispersed": ("gradient", "time"),
+            "lid_pressure": ("gradient", "time"),
             # Terzaghi on the actual specimen and the checks behind it (analysis/stress.py)
             "terzaghi_stress_zz": ("gradient", "layer", "time"),
             "buoyant_weight_above": ("gradient", "layer", "time"),
@@ -56,7 +57,8 @@ def test_sweep_contract(sweep_path):
             "layer_displacement": ("gradient", "layer", "time"),
         }
         units = {"effective_stress_zz": "Pa", "layer_depth": "m", "bed_height": "m", "measured_gradient": "1",
-                 "darcy_velocity": "m s-1", "porosity": "1", "bed_dispersed": "1", "terzaghi_stress_zz": "Pa",
+                 "darcy_velocity": "m s-1", "porosity": "1", "bed_dispersed": "1", "lid_pressure": "Pa",
+                 "terzaghi_stress_zz": "Pa",
                  "buoyant_weight_above": "Pa", "excess_pore_pressure": "Pa", "seepage_force_above": "Pa",
                  "love_weber_zz_by_centre": "Pa", "layer_displacement": "m"}
         for name, d in dims.items():
@@ -129,6 +131,20 @@ def test_bed_height_plot_marks_dispersed_outputs(sweep_path, tmp_path):
     ds["bed_dispersed"].values[-1, -1] = 1
     marked = plots_mod.make_plots(ds, tmp_path / "b", time=1.0)[0].read_bytes()
     assert marked[:8] == b"\x89PNG\r\n\x1a\n" and marked != plain
+
+
+def test_bed_height_plot_marks_outputs_against_the_lid(sweep_path, tmp_path):
+    """Outputs where grains press on the DEM lid (lid_pressure > 0: the column's headroom is spent) are
+    marked in the bed-height figure and named in the report."""
+    with xr.open_dataset(sweep_path, decode_times=False) as ds:
+        ds = ds.load()
+    assert np.all(ds.lid_pressure.values == 0.0)  # the stacks stand free of the lid
+    plain = plots_mod.make_plots(ds, tmp_path / "a", time=1.0)
+    ds["lid_pressure"].values[-1, 1:] = 12.5
+    marked = plots_mod.make_plots(ds, tmp_path / "b", time=1.0)
+    assert marked[0].read_bytes() != plain[0].read_bytes()
+    assert "- i = 1.1: grains press on the lid from t = 0.5 s" in marked[-1].read_text()
+    assert "no grain reached the lid" in plain[-1].read_text()
 
 
 def test_plot_time_off_the_record_refused(sweep_path, tmp_path):

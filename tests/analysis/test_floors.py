@@ -70,6 +70,19 @@ def test_stress_that_does_not_collapse_above_i_c_fails():
     assert rows[3].residual_stress == pytest.approx(0.2)
 
 
+def test_a_bed_pressed_against_the_lid_fails_in_both_regimes():
+    """Grains pressing on the DEM lid at the evaluated time (lid_pressure > 0): the bed is confined, so
+    neither regime's floor can be judged there -- it fails with the cause and the fix; an earlier time
+    without lid contact is judged as usual; the transition band has no floor."""
+    ds = make_sweep(gradients=(0.5, 1.0, 1.25))
+    ds["lid_pressure"] = (("gradient", "time"), np.array([[0.0, 3.0]] * 3), {"units": "Pa"})
+    rows = evaluate(ds, time=0.2)
+    assert [r.regime for r in rows] == ["below", "transition", "above"]
+    assert [r.ok for r in rows] == [False, True, False]
+    assert "lid" in rows[0].failures[0] and "headroom_diameters" in rows[0].failures[0]
+    assert all(r.ok for r in evaluate(ds, time=0.0)[:1])
+
+
 def test_cli_exit_status(tmp_path, capsys):
     good, bad = tmp_path / "good.nc", tmp_path / "bad.nc"
     make_sweep().to_netcdf(good)

@@ -258,6 +258,24 @@ def test_terzaghi_on_the_specimen_of_a_simple_cubic_stack(sc_run_factory):
         assert ds[name].attrs["units"] in ("Pa", "m") and ds[name].attrs["long_name"], name
 
 
+def test_lid_pressure_is_the_lid_force_per_area_and_loads_every_layer(sc_run_factory):
+    """A stack pressed by the DEM lid (the z+ wall on its top spheres) with a force L per column:
+    lid_pressure = L / d^2 (one column per d^2 of cross-section), and every layer carries it on top of
+    the weight above (the force passes down each column to the floor). Without a lid contact: 0."""
+    lid = 0.05  # N per column
+    run = sc_run_factory(m=3, n=10, lid_force=lid, box_height=10 * 0.01, load=(1.0, 0.5, 0.25))
+    ds = analyse_run(run.ds, n_layers=5)
+    d = run.d
+    np.testing.assert_allclose(ds.lid_pressure.values, lid / d**2, rtol=1e-12)
+    expected = expected_sc_sigma_zz(run, 5)
+    for t, load in enumerate(run.load):
+        np.testing.assert_allclose(ds.effective_stress_zz.values[:, t], load * expected + lid / d**2,
+                                   rtol=1e-12)
+    assert ds.lid_pressure.attrs["units"] == "Pa" and "lid" in ds.lid_pressure.attrs["long_name"]
+    free = analyse_run(sc_run_factory(m=3, n=10).ds, n_layers=5)
+    assert np.all(free.lid_pressure.values == 0.0)
+
+
 def test_slab_follows_a_lifted_layer(sc_run_factory):
     """Every sphere lifted by the same 3 mm (a plug): the slabs move with their grains, so the stresses
     are those of the unlifted stack."""
