@@ -151,9 +151,11 @@ rule collect:
         f"{OUT}/logs/collect.log",
     params:
         gradients=" ".join(str(GRADIENT[i]) for i in IDS),
+        profile=(f"--profile-time {SWEEP.analysis.profile_time_s}" if SWEEP.analysis.profile_time_s
+                 else ""),
     shell:
         "python -m analysis.collect --gradients {params.gradients} --inputs {input} --out {output} "
-        "> {log} 2>&1"
+        "{params.profile} > {log} 2>&1"
 
 
 rule plots:

@@ -158,7 +158,12 @@ def collect(gradients: list[float], datasets: list[xr.Dataset], names: list[str]
     return out
 
 
-def write_sweep(gradients: list[float], inputs: list[str | os.PathLike], out_path: str | os.PathLike) -> Path:
+def write_sweep(gradients: list[float], inputs: list[str | os.PathLike], out_path: str | os.PathLike,
+                profile_time: float | None = None) -> Path:
+    """Collect ``inputs`` into ``out_path``. ``profile_time`` [s] (the sweep's
+    ``analysis.profile_time_s``): stored as the attribute ``profile_time_s``, the default time of the
+    plots and of :mod:`analysis.floors`; it must be one of the output times."""
+    from analysis.plots import select_time
     from solver.io.netcdf import write_netcdf_atomic
 
     datasets = []
@@ -170,8 +175,16 @@ def write_sweep(gradients: list[float], inputs: list[str | os.PathLike], out_pat
     finally:
         for ds in datasets:
             ds.close()
+    if profile_time is not None:
+        t = np.asarray(sweep["time"].values, dtype=float)
+        try:
+            k = select_time(t, float(profile_time))
+        except ValueError as exc:
+            raise ValueError(f"analysis.profile_time_s: {exc}".replace("--time ", "")) from None
+        sweep.attrs["profile_time_s"] = float(t[k])
     config = {
         "analysis": "collect",
+        "profile_time_s": None if profile_time is None else float(profile_time),
         "gradients": [float(x) for x in sweep["gradient"].values],
         "run_config_sha256": sweep.attrs["run_config_sha256"].split(),
     }
@@ -184,8 +197,13 @@ def main(argv: list[str] | None = None) -> int:
                         help="hydraulic gradient of each input, in the order of --inputs")
     parser.add_argument("--inputs", nargs="+", required=True, help="stress netCDF files (analysis.stress)")
     parser.add_argument("--out", required=True, help="sweep netCDF to write (e.g. results/sweep.nc)")
+    parser.add_argument("--profile-time", type=float, default=None,
+                        help="output time [s] the plots and floors use by default (attribute profile_time_s)")
     args = parser.parse_args(argv)
-    path = write_sweep(args.gradients, args.inputs, args.out)
+    try:
+        path = write_sweep(args.gradients, args.inputs, args.out, args.profile_time)
+    except (OSError, ValueError) as exc:  # a usage error: one line naming the cause, no traceback
+        parser.error(str(exc))
     with xr.open_dataset(path, decode_times=False) as ds:
         print(json.dumps({"out": str(path), "gradients": ds.sizes["gradient"], "times": ds.sizes["time"],
                           "critical_gradient_theory": float(ds.attrs["critical_gradient_theory"])}))

@@ -19,8 +19,8 @@ seepage.
 
 ``i`` is the configured gradient across the bed, ``i_c`` the sweep's ``critical_gradient_theory``.
 
-CLI: ``python -m analysis.floors results/sweep.nc [--time 0.2]`` prints one line per gradient and exits
-1 when a floor is not met.
+CLI: ``python -m analysis.floors results/sweep.nc [--time 0.2]`` (default: the sweep's profile time,
+attribute ``profile_time_s``) prints one line per gradient and exits 1 when a floor is not met.
 """
 
 from __future__ import annotations
@@ -70,6 +70,13 @@ class GradientFloor:
     @property
     def ok(self) -> bool:
         return not self.failures
+
+
+def default_time(sweep: xr.Dataset) -> float | None:
+    """The sweep's profile time (attribute ``profile_time_s``, from ``analysis.profile_time_s``), or None
+    (the last output) for a sweep collected without one."""
+    t = sweep.attrs.get("profile_time_s")
+    return None if t is None else float(t)
 
 
 def time_index(time: np.ndarray, wanted: float | None) -> int:
@@ -165,10 +172,11 @@ def load_sweep(parser: argparse.ArgumentParser, path, attrs=()) -> xr.Dataset:
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="python -m analysis.floors", description=__doc__.splitlines()[0])
     parser.add_argument("sweep", help="results/sweep.nc from analysis.collect")
-    parser.add_argument("--time", type=float, default=None, help="output time [s] (default: the last)")
+    parser.add_argument("--time", type=float, default=None,
+                        help="output time [s] (default: the sweep's profile_time_s, else the last output)")
     args = parser.parse_args(argv)
     ds = load_sweep(parser, args.sweep, attrs=("critical_gradient_theory",))
-    rows = evaluate(ds, args.time)
+    rows = evaluate(ds, default_time(ds) if args.time is None else args.time)
     print("\n".join(summary_lines(rows, float(ds.attrs["critical_gradient_theory"]))))
     failed = [r for r in rows if not r.ok]
     print("all floors met" if not failed else f"{len(failed)} gradient(s) miss a floor", file=sys.stderr)

@@ -14,7 +14,7 @@
   against the line, the bed expansion, and the solver check seepage force = pore-pressure drop.
 
 CLI: ``python -m analysis.plots results/sweep.nc --outdir results/plots [--time 10]`` (default time:
-the last output).
+the sweep's ``profile_time_s``, else the last output).
 """
 
 from __future__ import annotations
@@ -297,12 +297,16 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("sweep", help="results/sweep.nc from analysis.collect")
     parser.add_argument("--outdir", required=True, help="folder for the PNGs and report.md")
     parser.add_argument("--time", type=float, default=None,
-                        help="time [s] of the stress profile and expansion plots (default: last output)")
+                        help="time [s] of the stress profile and expansion plots (default: the sweep's "
+                             "profile_time_s, else the last output)")
     args = parser.parse_args(argv)
-    from analysis.floors import load_sweep
+    from analysis.floors import default_time, load_sweep
 
     ds = load_sweep(parser, args.sweep)
-    paths = make_plots(ds, args.outdir, args.time)
+    try:
+        paths = make_plots(ds, args.outdir, default_time(ds) if args.time is None else args.time)
+    except ValueError as exc:  # e.g. a --time off the record: one line, no traceback
+        parser.error(str(exc))
     for p in paths:
         print(p)
     return 0

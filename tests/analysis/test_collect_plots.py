@@ -147,9 +147,36 @@ def test_bed_height_plot_marks_outputs_against_the_lid(sweep_path, tmp_path):
     assert "no grain reached the lid" in plain[-1].read_text()
 
 
-def test_plot_time_off_the_record_refused(sweep_path, tmp_path):
+def test_plot_time_off_the_record_refused(sweep_path, tmp_path, capsys):
     with pytest.raises(ValueError, match="not on the record"):
+        plots_mod.make_plots(xr.open_dataset(sweep_path).load(), tmp_path / "p", time=10.0)
+    with pytest.raises(SystemExit) as exc:  # the CLI: exit 2, one line naming the time and the record
         plots_mod.main([str(sweep_path), "--outdir", str(tmp_path / "p"), "--time", "10"])
+    assert exc.value.code == 2
+    err = capsys.readouterr().err
+    assert "--time 10.0 s is not on the record [0, 1] s" in err and "Traceback" not in err
+
+
+def test_profile_time_stored_by_collect_is_the_default_of_plots_and_floors(sc_run_factory, write_run,
+                                                                            tmp_path, capsys):
+    """collect --profile-time T stores T (attribute profile_time_s, analysis.profile_time_s of the
+    config); the plots and the floors then use it when no --time is given. A T off the record is
+    refused by collect (exit 2, one line)."""
+    from analysis import floors as floors_mod
+
+    inputs = [str(p) for p in stress_files(sc_run_factory, write_run, tmp_path, gradients=[0.0, 0.5])]
+    out = tmp_path / "sweep.nc"
+    args = ["--gradients", "0", "0.5", "--inputs", *inputs, "--out", str(out)]
+    assert collect_mod.main([*args, "--profile-time", "0.5"]) == 0
+    with xr.open_dataset(out) as ds:
+        assert ds.attrs["profile_time_s"] == 0.5
+    assert floors_mod.default_time(xr.open_dataset(out)) == 0.5
+    plots_mod.main([str(out), "--outdir", str(tmp_path / "p")])
+    assert "values at t = 0.5 s" in (tmp_path / "p" / "report.md").read_text()
+    with pytest.raises(SystemExit) as exc:
+        collect_mod.main([*args, "--profile-time", "7"])
+    assert exc.value.code == 2
+    assert "analysis.profile_time_s: 7.0 s is not on the record" in capsys.readouterr().err
 
 
 def test_run_warnings_reach_the_sweep_by_gradient(sc_run_factory, write_run, tmp_path):
