@@ -166,6 +166,10 @@ def write_sweep(gradients: list[float], inputs: list[str | os.PathLike], out_pat
     from analysis.plots import select_time
     from solver.io.netcdf import write_netcdf_atomic
 
+    for p in inputs:
+        if not Path(p).is_file():
+            raise ValueError(f"stress file {str(p)!r} does not exist: run the stress rule for its gradient "
+                             "first (snakemake -j2)")
     datasets = []
     try:
         for p in inputs:

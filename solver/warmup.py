@@ -122,7 +122,11 @@ def main(argv: list[str] | None = None) -> int:
 
     numerics = {"stencil": "D3Q19", "collision": "TRT", "precision": "float32"}
     if args.column:
-        numerics = yaml.safe_load(Path(args.column).read_text())["column"]["numerics"]
+        try:
+            numerics = yaml.safe_load(Path(args.column).read_text())["column"]["numerics"]
+        except (OSError, yaml.YAMLError, KeyError, TypeError) as exc:
+            ap.error(f"--column {args.column!r}: cannot read the sweep's column.numerics ({exc!r}); pass "
+                     "the resolved column YAML the Snakefile writes (results/config/column.yaml)")
     numerics = {k: v for k, v in numerics.items() if k not in ("limits",)}
     if args.part == "lbm":
         warm_lbm(numerics)

@@ -39,7 +39,14 @@ def main(argv=None) -> int:
     h.add_argument("--target", type=float, required=True)
     h.add_argument("--cost", choices=["wall_s", "cell_updates"], help="default: per case")
     a = ap.parse_args(argv)
+    try:
+        return _dispatch(a)
+    except (OSError, ValueError) as exc:  # a missing or unreadable input: one line, no traceback
+        print(f"error: python -m analysis.accuracy {a.cmd}: {exc}", file=sys.stderr)
+        return 2
 
+
+def _dispatch(a) -> int:
     if a.cmd == "run":
         cfg = load_accuracy(a.config)
         if a.collision:
@@ -72,11 +79,7 @@ def main(argv=None) -> int:
     else:
         from analysis.accuracy.plan import choose
 
-        try:
-            pick = choose(a.table, a.case, a.target, a.cost)
-        except ValueError as exc:
-            print(f"error: {exc}", file=sys.stderr)
-            return 2
+        pick = choose(a.table, a.case, a.target, a.cost)
         print(json.dumps(pick["settings"], sort_keys=True))
         print(pick["reason"])
     return 0

@@ -3,7 +3,9 @@ option, the value and what is allowed -- never a traceback (developers' guide: b
 
 import pytest
 
-from analysis import plots
+from analysis import collect, plots
+from analysis.accuracy import __main__ as accuracy_cli
+from solver import warmup
 from solver.bench import compile as bench_compile
 from solver.bench import coupled as bench_coupled
 from solver.bench import dem as bench_dem
@@ -24,9 +26,19 @@ from solver.bench import stream as bench_stream
     (bench_dem.main, ["--steps", "0"], "--steps"),
     (bench_stream.main, ["--mib", "0"], "--mib"),
     (plots.main, ["/nonexistent/sweep.nc", "--outdir", "/tmp/x"], "does not exist"),
+    (collect.main, ["--gradients", "0.5", "--inputs", "/nonexistent/stress.nc", "--out", "/tmp/x.nc"],
+     "stress file '/nonexistent/stress.nc' does not exist"),
+    (warmup.main, ["--column", "/nonexistent/column.yaml"], "--column '/nonexistent/column.yaml'"),
 ])
 def test_bad_option_is_a_usage_error(main, argv, names, capsys):
     with pytest.raises(SystemExit) as exc:
         main(argv)
     assert exc.value.code == 2
     assert names in capsys.readouterr().err
+
+
+def test_accuracy_cli_names_a_missing_table_without_a_traceback(capsys):
+    argv = ["choose", "/nonexistent/accuracy.nc", "--case", "drag", "--target", "0.05"]
+    assert accuracy_cli.main(argv) == 2
+    err = capsys.readouterr().err
+    assert "analysis.accuracy choose" in err and "/nonexistent/accuracy.nc" in err and "Traceback" not in err
