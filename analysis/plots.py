@@ -252,7 +252,9 @@ def _report(sweep, path: Path, k: int, i_c: float, gamma_w: float, expansion: np
     lines += [f"| {r.gradient:.4g} | {r.regime} | {fmt(r.ratio_terzaghi)} |"
               for r in rows if r.regime != "above"]
     lines += ["", "sigma'_zz / Terzaghi's line (i_c - i) gamma_w z (uniform porosity and gradient; not the "
-              "floor: the loose surface zone of a bed a few grains deep carries little head loss):", "",
+              "floor: the loose surface zone of a bed a few grains deep carries little head loss, and 15 % "
+              "of the line asks the seepage force above each layer centre to match i gamma_w z within "
+              "0.15 (i_c - i) / i, 1.7 % at 0.9 i_c):", "",
               f"| i | regime | {cols} |", sep]
     lines += [f"| {r.gradient:.4g} | {r.regime} | {fmt(r.ratio_line)} |" for r in rows if r.regime != "above"]
     lines += ["", "sigma'_zz / gamma' z (its value without flow; Terzaghi: 0 above i_c), and [Pa]:", "",
