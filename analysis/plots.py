@@ -30,7 +30,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 import xarray as xr  # noqa: E402
-from matplotlib.colors import ListedColormap, Normalize  # noqa: E402
+from matplotlib.colors import BoundaryNorm, ListedColormap  # noqa: E402
 
 plt.rcParams.update({"font.size": 11, "axes.grid": True, "grid.alpha": 0.3, "figure.dpi": 110})
 
@@ -50,14 +50,27 @@ def select_time(time: np.ndarray, wanted: float | None) -> int:
 
 
 # dark-to-bright without a pale end, so every gradient stays visible on white
-_GRADIENT_CMAP = ListedColormap(plt.get_cmap("plasma")(np.linspace(0.0, 0.85, 256)))
+GRADIENT_CMAP = ListedColormap(plt.get_cmap("plasma")(np.linspace(0.0, 0.85, 256)))
 
 
-def _colorbar(fig, ax, cmap, norm, i_c):
+def gradient_norm(g: np.ndarray) -> BoundaryNorm:
+    """One colour band per gradient of the sweep, evenly spread over the colour map: a sweep is dense
+    near i_c, and colours linear in i would make neighbouring gradients there look alike."""
+    v = np.unique(np.asarray(g, dtype=float))
+    if v.size == 1:
+        edges = np.array([v[0] - 0.5, v[0] + 0.5])
+    else:
+        mid = 0.5 * (v[1:] + v[:-1])
+        edges = np.concatenate([[v[0] - (mid[0] - v[0])], mid, [v[-1] + (v[-1] - mid[-1])]])
+    return BoundaryNorm(edges, ncolors=256)
+
+
+def _colorbar(fig, ax, cmap, norm, i_c, g):
     sm = plt.cm.ScalarMappable(cmap=cmap, norm=norm)
-    cb = fig.colorbar(sm, ax=ax, pad=0.06)
+    cb = fig.colorbar(sm, ax=ax, pad=0.06, ticks=np.unique(g), spacing="uniform")
+    cb.ax.set_yticklabels([f"{x:.3g}" for x in np.unique(g)])
     cb.set_label("hydraulic gradient i [-]")
-    if norm.vmin <= i_c <= norm.vmax:
+    if norm.vmin <= i_c <= norm.vmax:  # between the bands of the gradients around it
         cb.ax.axhline(i_c, color="k", lw=1.5)
         # left of the bar: the tick labels on its right would overlap a label there
         cb.ax.text(-0.25, i_c, r"$i_c$", transform=cb.ax.get_yaxis_transform(), va="center", ha="right")
@@ -79,8 +92,8 @@ def make_plots(sweep: xr.Dataset, outdir: str | os.PathLike, time: float | None 
     H = np.asarray(sweep["bed_height"].values, dtype=float)
     sigma = np.asarray(sweep["effective_stress_zz"].values, dtype=float)
     terzaghi = np.asarray(sweep["terzaghi_stress_zz"].values, dtype=float)
-    cmap = _GRADIENT_CMAP
-    norm = Normalize(vmin=g.min(), vmax=g.max() if g.max() > g.min() else g.min() + 1.0)
+    cmap = GRADIENT_CMAP
+    norm = gradient_norm(g)
     paths = []
 
     # Fig. 5 of the paper: bed height over time
@@ -103,11 +116,9 @@ def make_plots(sweep: xr.Dataset, outdir: str | os.PathLike, time: float | None 
     ax.set_xlabel("time t [s]")
     ax.set_ylabel("bed height H [cm]")
     ax.set_title(f"Bed height under upward seepage ($i_c$ = {i_c:.3f})")
-    if g.size <= 8:
-        ax.legend(fontsize=9, ncol=2)
-    elif marker:  # too many gradients for a legend: the colour bar names them; explain the marker only
-        ax.legend(handles=marker, fontsize=9)
-    _colorbar(fig, ax, cmap, norm, i_c)
+    _colorbar(fig, ax, cmap, norm, i_c, g)
+    if marker:  # the colour bar names the gradients (one band each); the legend explains the markers
+        ax.legend(handles=marker, fontsize=8, loc="upper left")
     paths.append(_save(fig, outdir / "bed_height.png"))
 
     # Fig. 6 of the paper: effective stress against depth, with Terzaghi
@@ -126,7 +137,7 @@ def make_plots(sweep: xr.Dataset, outdir: str | os.PathLike, time: float | None 
     ax.set_ylabel("depth below initial bed surface z [cm]")
     ax.set_title(f"Layer effective stress at t = {t_k:.3g} s")
     ax.legend(fontsize=8, ncol=2 if g.size > 5 else 1, loc="upper right")
-    _colorbar(fig, ax, cmap, norm, i_c)
+    _colorbar(fig, ax, cmap, norm, i_c, g)
     paths.append(_save(fig, outdir / "stress_profile.png"))
 
     # normalised effective stress against i, per layer
@@ -170,7 +181,7 @@ def make_plots(sweep: xr.Dataset, outdir: str | os.PathLike, time: float | None 
     a1.set_title("Measured (solid) and configured (dashed) gradient")
     a2.set_ylabel("Darcy velocity q [mm/s]")
     a2.set_xlabel("time t [s]")
-    _colorbar(fig, [a1, a2], cmap, norm, i_c)
+    _colorbar(fig, [a1, a2], cmap, norm, i_c, g)
     paths.append(_save(fig, outdir / "gradient_and_darcy.png"))
 
     paths.append(_report(sweep, outdir / "report.md", k, i_c, gamma_w, expansion))

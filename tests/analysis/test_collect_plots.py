@@ -147,6 +147,15 @@ def test_bed_height_plot_marks_outputs_against_the_lid(sweep_path, tmp_path):
     assert "no grain reached the lid" in plain[-1].read_text()
 
 
+def test_every_gradient_gets_its_own_colour_band():
+    """Dense sweeps near i_c: the colour is the gradient's rank, not its value, so neighbours such as
+    1.0 / 1.05 / 1.1 differ as much as 0 / 0.5 (evenly spread bands over the colour map)."""
+    g = np.array([0.0, 0.5, 0.8, 0.9, 0.95, 1.0, 1.05, 1.1, 1.25])
+    index = plots_mod.gradient_norm(g)(g)
+    assert len(set(index.tolist())) == g.size
+    np.testing.assert_allclose(np.diff(index), np.diff(index)[0], atol=1)
+
+
 def test_plot_time_off_the_record_refused(sweep_path, tmp_path, capsys):
     with pytest.raises(ValueError, match="not on the record"):
         plots_mod.make_plots(xr.open_dataset(sweep_path).load(), tmp_path / "p", time=10.0)
