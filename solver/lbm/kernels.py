@@ -334,12 +334,29 @@ def _psm_row(buf, out, sidx, x, ys, zs, phi, u_s, exchange, nt, tw, acc, c, w, o
 
 
 @njit(cache=True)
-def _reflect_cells(buf, out, a, abar, z0, z1, kind, fc, c, w, face_val, prm, rho, ux, uy, uz, usq):
+def _off_diagonal_flux(buf, c, pofd):
+    """The off-diagonal momentum flux of every buffer column: ``pofd[0, z] = sum_b c_bx c_by f_b``,
+    ``pofd[1]`` the xz, ``pofd[2]`` the yz component (the pressure rule's Pi_Nt, index N + t - 1)."""
+    Q, nz = buf.shape
+    for k in range(3):
+        for z in range(nz):
+            pofd[k, z] = 0
+    for b in range(1, Q):
+        for k, (p, q) in enumerate(((0, 1), (0, 2), (1, 2))):
+            cb = c[b, p] * c[b, q]
+            if cb != 0:
+                for z in range(nz):
+                    pofd[k, z] += cb * buf[b, z]
+
+
+@njit(cache=True)
+def _reflect_cells(buf, out, a, abar, z0, z1, kind, fc, c, w, face_val, prm, rho, ux, uy, uz, usq, pofd):
     """Wall (1): f -= 6 w rho (c . u_w); pressure (2): anti-bounce-back with the even
     non-equilibrium correction, f = -f + 2 w rho_w s_w + (2 - omega+) ((f_a + f_abar)/2 - w rho s),
     s = 1 + 4.5 eu^2 - 1.5 u^2 at the cell's u, s_w the same at the velocity of the link's midpoint
     across the face, u + du, du = e_N sum_t c_t S_Nt with the strain rate S_Nt = -3 omega+ Pi^neq_Nt
-    / (2 rho) of the cell's own populations, to first order in du (faces.py)."""
+    / (2 rho) of the cell's own populations, to first order in du (faces.py). ``pofd``: the cells'
+    off-diagonal momentum flux (:func:`_off_diagonal_flux`; read by the pressure rule only)."""
     o = out[a]
     if kind == 1:
         cu = prm[I_ZERO]
@@ -365,33 +382,40 @@ def _reflect_cells(buf, out, a, abar, z0, z1, kind, fc, c, w, face_val, prm, rho
         cn = c[a, nax]
         bi = buf[a]
         bj = buf[abar]
-        Q = buf.shape[0]
+        u_n = ux if nax == 0 else (uy if nax == 1 else uz)
+        # the two tangential axes ta < tb: c_at, u_t and Pi_Nt (pofd row N + t - 1) of each; a zero c_at
+        # adds an exact zero to the shift
+        ta = np.int64(1) if nax == 0 else np.int64(0)
+        tb = np.int64(1) if nax == 2 else np.int64(2)
+        c_ta = c[a, ta]
+        c_tb = c[a, tb]
+        u_ta = ux if ta == 0 else uy
+        u_tb = uy if tb == 1 else uz
+        p_ta = pofd[min(nax, ta) + max(nax, ta) - 1]
+        p_tb = pofd[min(nax, tb) + max(nax, tb) - 1]
         for z in range(z0, z1):
             r = rho[z]
-            u0 = ux[z]
-            u1 = uy[z]
-            u2 = uz[z]
-            un = u0 if nax == 0 else (u1 if nax == 1 else u2)
-            eu = cx * u0 + cy * u1 + cz * u2
+            un = u_n[z]
+            eu = cx * ux[z] + cy * uy[z] + cz * uz[z]
             s = one + p45 * eu * eu - usq[z]
             # the link's midpoint lies half a cell across the face and c_t / 2 along it: the normal
             # velocity there is u_N + sum_t c_t (du_N/dt) / 2, with du_N/dt = 2 S_Nt (flow through the
             # face normal to it: du_t/dN = 0)
-            shift = prm[I_ZERO]
-            for t in range(3):
-                ct = c[a, t]
-                if t != nax and ct != 0:
-                    pi = prm[I_ZERO]
-                    for b in range(1, Q):
-                        cb = c[b, nax] * c[b, t]
-                        if cb != 0:
-                            pi += cb * buf[b, z]
-                    ut = u0 if t == 0 else (u1 if t == 1 else u2)
-                    shift += ct * k_strain * (pi / r - un * ut)
+            shift = (c_ta * k_strain * (p_ta[z] / r - un * u_ta[z])
+                     + c_tb * k_strain * (p_tb[z] / r - un * u_tb[z]))
             # s at the midpoint, to first order in the shift (its square would bias the cell's
             # density by O(S^2) through the pair of links +-c_t, whose linear terms cancel)
             sw = s + (p45 + p45) * eu * cn * shift - (p15 + p15) * un * shift
             o[z] = -o[z] + two_w_rho * sw + corr * (half * (bi[z] + bj[z]) - wa * r * s)
+
+
+@njit(cache=True)
+def _has_pressure(face_kind):
+    """True if any face is a pressure face (kind 2)."""
+    for k in range(6):
+        if face_kind[k] == 2:
+            return True
+    return False
 
 
 @njit(cache=True)
@@ -401,6 +425,9 @@ def _reflect(buf, out, x, y, shape, ci, c, w, opp, face_kind, face_val, prm, rho
     nx, ny = shape[0], shape[1]
     z_row = np.int64(0)  # a link test of the row's bulk (z inside); a variable, not a literal 0:
     # a literal argument compiles the callee once more, for Literal[int](0)
+    pofd = np.empty((3, nz), buf.dtype)
+    if _has_pressure(face_kind):
+        _off_diagonal_flux(buf, c, pofd)
     for a in range(1, Q):
         xn = x + ci[a, 0]
         yn = y + ci[a, 1]
@@ -408,12 +435,12 @@ def _reflect(buf, out, x, y, shape, ci, c, w, opp, face_kind, face_val, prm, rho
         k, fc = _link_kind(xn, yn, z_row, nx, ny, nz, face_kind)
         if k != 0 and nz > 2:
             _reflect_cells(buf, out, a, opp[a], z_row + 1, nz - 1, k, fc, c, w, face_val, prm, rho, ux, uy,
-                           uz, usq)
+                           uz, usq, pofd)
         for z in (0, nz - 1):
             k2, fc2 = _link_kind(xn, yn, z + cz, nx, ny, nz, face_kind)
             if k2 != 0:
                 _reflect_cells(buf, out, a, opp[a], z, z + 1, k2, fc2, c, w, face_val, prm, rho, ux, uy, uz,
-                               usq)
+                               usq, pofd)
             if nz == 1:
                 break
 
@@ -485,11 +512,14 @@ def _reflect_line(buf, out, x, ys, z, shape, ci, c, w, opp, face_kind, face_val,
     Q = out.shape[0]
     nx, ny, nz = shape[0], shape[1], shape[2]
     j0 = np.int64(0)
+    pofd = np.empty((3, ys.shape[0]), buf.dtype)
+    if _has_pressure(face_kind):
+        _off_diagonal_flux(buf, c, pofd)
     for a in range(1, Q):
         k, fc = _link_kind(x, ys[0], z + ci[a, 2], nx, ny, nz, face_kind)
         if k != 0:
             _reflect_cells(buf, out, a, opp[a], j0, ys.shape[0], k, fc, c, w, face_val, prm, rho, ux, uy, uz,
-                           usq)
+                           usq, pofd)
 
 
 @njit(cache=True)
