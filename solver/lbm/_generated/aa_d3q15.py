@@ -1392,26 +1392,30 @@ def aa_step(x0, x1, f, g0, g1, g2, g3, g4, g5, g6, g7, g8, g9, g10, g11, g12, g1
     Q, nx, ny, nz = f.shape
     dt = f.dtype
     zper = face_kind[4] == 0
+    zs_row = np.arange(nz)
+    buf = np.empty((Q, nz), dt)
+    out = np.empty((Q, nz), dt)
+    rho, ux, uy, uz, usq, uF = (np.empty(nz, dt), np.empty(nz, dt), np.empty(nz, dt),
+                               np.empty(nz, dt), np.empty(nz, dt), np.empty(nz, dt))
+    ys_bulk = np.empty(ny, np.int64)  # a plane's bulk rows, for their z ends
+    # PSM buffers of a plane, cell (y, z) at y nz + z (only cells of PSM segments are read)
+    npl = ny * nz if has_solid else nz
+    bw, sx, sy, sz = np.empty(npl, dt), np.empty(npl, dt), np.empty(npl, dt), np.empty(npl, dt)
+    ex, ey, ez = np.empty(npl, dt), np.empty(npl, dt), np.empty(npl, dt)
+    # segments per row <= chunks per row <= nz // CHUNK + 1
+    mseg = ny * (nz // CHUNK + 2) if has_solid or forced else 1
+    seg_lo, seg_hi = np.empty(mseg, np.int64), np.empty(mseg, np.int64)
+    seg_psm = np.empty(mseg, np.bool_)
+    seg_ptr = np.zeros(ny + 1, np.int64)
+    # the z-end lines' buffers (at non-periodic z faces), sliced to each plane's bulk rows
+    zsl_all = np.empty(ny, np.int64)
+    bufl_all, outl_all = np.empty(Q * ny, dt), np.empty(Q * ny, dt)
+    line_all = np.empty(6 * ny, dt)
     for xu in range(x0, x1):
         # one integer type for every kernel argument: a literal -1 or another integer type would
         # compile each row kernel again for that signature
         x = np.int64(xu)
-        zs_row = np.arange(nz)
-        buf = np.empty((Q, nz), dt)
-        out = np.empty((Q, nz), dt)
-        rho, ux, uy, uz, usq, uF = (np.empty(nz, dt), np.empty(nz, dt), np.empty(nz, dt),
-                                   np.empty(nz, dt), np.empty(nz, dt), np.empty(nz, dt))
-        ys_bulk = np.empty(ny, np.int64)  # the plane's bulk rows, for their z ends
         nbulk = 0
-        # PSM buffers of the plane, cell (y, z) at y nz + z (only cells of PSM segments are read)
-        npl = ny * nz if has_solid else nz
-        bw, sx, sy, sz = np.empty(npl, dt), np.empty(npl, dt), np.empty(npl, dt), np.empty(npl, dt)
-        ex, ey, ez = np.empty(npl, dt), np.empty(npl, dt), np.empty(npl, dt)
-        # segments per row <= chunks per row <= nz // CHUNK + 1
-        mseg = ny * (nz // CHUNK + 2) if has_solid or forced else 1
-        seg_lo, seg_hi = np.empty(mseg, np.int64), np.empty(mseg, np.int64)
-        seg_psm = np.empty(mseg, np.bool_)
-        seg_ptr = np.zeros(ny + 1, np.int64)
         ylo = np.int64(-1)  # first row of the current block of fluid rows (one call per block)
         if zper and parity == 1:  # the periodic z ends of the plane's bulk rows, one call
             ends_odd(g0, g1, g2, g3, g4, g5, g6, g7, g8, g9, g10, g11, g12, g13, g14, x, prm, face_kind, has_solid, solid_index, phi, u_s, exchange, nt, tw,
@@ -1485,12 +1489,13 @@ def aa_step(x0, x1, f, g0, g1, g2, g3, g4, g5, g6, g7, g8, g9, g10, g11, g12, g1
             seg_ptr[y + 1] = nseg
         if nbulk > 0:  # the z ends of the bulk rows at non-periodic z faces: two lines per plane
             ysb = ys_bulk[:nbulk]
-            zsl = np.empty(nbulk, np.int64)
-            bufl = np.empty((Q, nbulk), dt)  # buffers of exactly the line's length
-            outl = np.empty((Q, nbulk), dt)
-            rhol, uxl, uyl, uzl, usql, uFl = (np.empty(nbulk, dt), np.empty(nbulk, dt),
-                                              np.empty(nbulk, dt), np.empty(nbulk, dt),
-                                              np.empty(nbulk, dt), np.empty(nbulk, dt))
+            zsl = zsl_all[:nbulk]
+            # buffers of exactly the line's length (contiguous views of the call's buffers)
+            bufl = bufl_all[:Q * nbulk].reshape((Q, nbulk))
+            outl = outl_all[:Q * nbulk].reshape((Q, nbulk))
+            rhol, uxl = line_all[:nbulk], line_all[ny:ny + nbulk]
+            uyl, uzl = line_all[2 * ny:2 * ny + nbulk], line_all[3 * ny:3 * ny + nbulk]
+            usql, uFl = line_all[4 * ny:4 * ny + nbulk], line_all[5 * ny:5 * ny + nbulk]
             for ze in (0, nz - 1):
                 general_line(f, x, ysb, ze, zsl, parity, ci, c, w, opp, kprm, face_kind, face_val, has_solid, solid_index, phi, u_s, exchange, nt, tw, acc, bufl, outl, rhol, uxl, uyl, uzl,
                              usql, uFl)
