@@ -7,7 +7,7 @@
   ``gamma' = (Gs - 1)(1 - n) gamma_w = i_c gamma_w``), clipped at zero (the paper's Fig. 6), and
   Terzaghi's principle on the actual specimen (``terzaghi_stress_zz``, crosses, clipped at zero);
 * ``stress_vs_gradient.png`` — ``sigma'_zz / (gamma' z)`` per layer against i, with ``1 - i/i_c`` and i_c;
-* ``expansion_vs_gradient.png`` — ``H(t)/H(0) - 1`` against i;
+* ``expansion_vs_gradient.png`` — ``H(t)/H(0) - 1`` against i (triangles: the bed presses on the lid then);
 * ``gradient_and_darcy.png`` — measured gradient and Darcy velocity against time (run diagnostics);
 * ``report.md`` — the numbers behind the figures and the physics floors of issue 6 item 5
   (:mod:`analysis.floors`): per layer the stress against Terzaghi on the specimen (the floor, 15 %) and
@@ -162,6 +162,10 @@ def make_plots(sweep: xr.Dataset, outdir: str | os.PathLike, time: float | None 
     expansion = H[:, k] / H[:, 0] - 1.0
     fig, ax = plt.subplots(figsize=(7, 4.5))
     ax.plot(g, 100 * expansion, "o-", color="C3", lw=1.6)
+    if at_lid[:, k].any():  # confined by the lid at this time: the height does not measure expansion
+        ax.plot(g[at_lid[:, k]], 100 * expansion[at_lid[:, k]], "v", color="k", ms=8, ls="none",
+                label="grains press on the lid (headroom spent)")
+        ax.legend(fontsize=8, loc="upper left")
     ax.axvline(i_c, color="k", lw=1.0, ls=":")
     ax.text(i_c, 0.97, r" $i_c$", transform=ax.get_xaxis_transform(), ha="left", va="top")
     ax.axhline(0.0, color="0.4", lw=0.8)

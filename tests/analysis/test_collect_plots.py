@@ -143,6 +143,8 @@ def test_bed_height_plot_marks_outputs_against_the_lid(sweep_path, tmp_path):
     ds["lid_pressure"].values[-1, 1:] = 12.5
     marked = plots_mod.make_plots(ds, tmp_path / "b", time=1.0)
     assert marked[0].read_bytes() != plain[0].read_bytes()
+    expansion = [p for p in marked if p.name == "expansion_vs_gradient.png"][0]  # marked at t = 1 s too
+    assert expansion.read_bytes() != [p for p in plain if p.name == expansion.name][0].read_bytes()
     assert "- i = 1.1: grains press on the lid from t = 0.5 s" in marked[-1].read_text()
     assert "no grain reached the lid" in plain[-1].read_text()
 
