@@ -410,15 +410,6 @@ def _reflect_cells(buf, out, a, abar, z0, z1, kind, fc, c, w, face_val, prm, rho
 
 
 @njit(cache=True)
-def _has_pressure(face_kind):
-    """True if any face is a pressure face (kind 2)."""
-    for k in range(6):
-        if face_kind[k] == 2:
-            return True
-    return False
-
-
-@njit(cache=True)
 def _reflect(buf, out, x, y, shape, ci, c, w, opp, face_kind, face_val, prm, rho, ux, uy, uz, usq):
     """Apply the wall / pressure rule (faces.py) to the row's populations whose link leaves the box."""
     Q, nz = out.shape
@@ -426,18 +417,23 @@ def _reflect(buf, out, x, y, shape, ci, c, w, opp, face_kind, face_val, prm, rho
     z_row = np.int64(0)  # a link test of the row's bulk (z inside); a variable, not a literal 0:
     # a literal argument compiles the callee once more, for Literal[int](0)
     pofd = np.empty((3, nz), buf.dtype)
-    if _has_pressure(face_kind):
-        _off_diagonal_flux(buf, c, pofd)
+    flux = False  # pofd filled at the row's first pressure link (kind 2), not for walls only
     for a in range(1, Q):
         xn = x + ci[a, 0]
         yn = y + ci[a, 1]
         cz = ci[a, 2]
         k, fc = _link_kind(xn, yn, z_row, nx, ny, nz, face_kind)
+        if k == 2 and not flux:
+            _off_diagonal_flux(buf, c, pofd)
+            flux = True
         if k != 0 and nz > 2:
             _reflect_cells(buf, out, a, opp[a], z_row + 1, nz - 1, k, fc, c, w, face_val, prm, rho, ux, uy,
                            uz, usq, pofd)
         for z in (0, nz - 1):
             k2, fc2 = _link_kind(xn, yn, z + cz, nx, ny, nz, face_kind)
+            if k2 == 2 and not flux:
+                _off_diagonal_flux(buf, c, pofd)
+                flux = True
             if k2 != 0:
                 _reflect_cells(buf, out, a, opp[a], z, z + 1, k2, fc2, c, w, face_val, prm, rho, ux, uy, uz,
                                usq, pofd)
@@ -513,10 +509,12 @@ def _reflect_line(buf, out, x, ys, z, shape, ci, c, w, opp, face_kind, face_val,
     nx, ny, nz = shape[0], shape[1], shape[2]
     j0 = np.int64(0)
     pofd = np.empty((3, ys.shape[0]), buf.dtype)
-    if _has_pressure(face_kind):
-        _off_diagonal_flux(buf, c, pofd)
+    flux = False  # pofd filled at the line's first pressure link (kind 2), not for walls only
     for a in range(1, Q):
         k, fc = _link_kind(x, ys[0], z + ci[a, 2], nx, ny, nz, face_kind)
+        if k == 2 and not flux:
+            _off_diagonal_flux(buf, c, pofd)
+            flux = True
         if k != 0:
             _reflect_cells(buf, out, a, opp[a], j0, ys.shape[0], k, fc, c, w, face_val, prm, rho, ux, uy, uz,
                            usq, pofd)
