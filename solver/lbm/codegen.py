@@ -14,17 +14,18 @@ The generated modules are committed (Numba's on-disk cache needs a real source f
 Functions in each module (x, y: the row; z in [1, nz - 1): the row's bulk; in-place AA pattern, see
 ``kernels.py``):
 
-* ``row_aa(g_0..g_{Q-1}, x, y0, y1, z0, z1, s, prm)``: both AA parities in one kernel. The even step
-  (s = 0) reads slot a of the cell and writes f*_a into slot abar of the same cell. The odd step
-  (s = 1) reads slot abar of cell x - c_a and writes f*_a into slot a of x + c_a (x, y wrapped
-  periodically; z0 >= 1, z1 <= nz - 1 keep z in the box). Written for the mirrored populations
-  f'_b = f_bbar, the odd step is the even one with offsets: f'_b from slot b of x + s c_b, f'*_b to
-  slot bbar of x - s c_b. The lattice is symmetric under c -> -c, so the collision of the mirrored
-  populations is the mirror of the collision when the odd vectors -- body force, solid velocity,
-  exchanged momentum -- are negated, and exactly so in floating point (negation is exact, the same
-  operations run on the same magnitudes): ``prm`` then carries -F (the driver's ``prm_odd``), the PSM
-  buffers -u_s, and the exchange comes back negated. One kernel for both parities halves the
-  unrolled code Numba compiles.
+* ``row_aa(g_0..g_{Q-1}, x, y0, y1, z0, z1, zmo, zpo, s, prm)``: both AA parities in one kernel. The
+  even step (s = 0) reads slot a of the cell and writes f*_a into slot abar of the same cell. The odd
+  step (s = 1) reads slot abar of cell x - c_a and writes f*_a into slot a of x + c_a (x, y wrapped
+  periodically; the z neighbours at z + zmo and z + zpo: -s and +s in the bulk, 1 <= z < nz - 1, and
+  the wrapped offsets at the periodic z ends, so a periodic z needs no general path). Written for the
+  mirrored populations f'_b = f_bbar, the odd step is the even one with offsets: f'_b from slot b of
+  x + s c_b, f'*_b to slot bbar of x - s c_b. The lattice is symmetric under c -> -c, so the
+  collision of the mirrored populations is the mirror of the collision when the odd vectors -- body
+  force, solid velocity, exchanged momentum -- are negated, and exactly so in floating point
+  (negation is exact, the same operations run on the same magnitudes): ``prm`` then carries -F (the
+  driver's ``prm_odd``), the PSM buffers -u_s, and the exchange comes back negated. One kernel for
+  both parities halves the unrolled code Numba compiles.
 * ``plane_mix`` (segments of a plane's rows, both parities as ``row_aa``): the same with the PSM blend of
   psm.py on plane buffers (weight B, solid velocity, exchanged momentum per cell);
   ``ntf`` = 1 adds the Noble-Torczynski bounce-back of the non-equilibrium part, 0 is the paper's.
@@ -227,16 +228,21 @@ def _row_indices(ind: str) -> list[str]:
 
 
 def _z_indices(ind: str) -> list[str]:
+    """z of the cell and of its neighbours ``z - s`` (zm) and ``z + s`` (zp) as offsets ``zmo`` / ``zpo``
+    held constant over a z loop: -s / +s in the bulk; at a periodic z end of the odd step the offset
+    that wraps (z = 0: zmo = nz - 1; z = nz - 1: zpo = 1 - nz), so the bulk kernels also run the
+    periodic wrap of the z ends and the general path is left to non-periodic z faces."""
     return [f"{ind}zc = np.uintp(z)  # unsigned: no negative-index wrap, the loop vectorises",
-            f"{ind}zm = np.uintp(z - s)", f"{ind}zp = np.uintp(z + s)"]
+            f"{ind}zm = np.uintp(z + zmo)", f"{ind}zp = np.uintp(z + zpo)"]
 
 
 def _row(vs: VelocitySet) -> list[str]:
     g, _ = _header(vs, False)
-    L = ["@njit(**ROW_OPTIONS)", f"def row_aa({g}, x, y0, y1, z0, z1, s, prm):",
+    L = ["@njit(**ROW_OPTIONS)", f"def row_aa({g}, x, y0, y1, z0, z1, zmo, zpo, s, prm):",
          '    """AA step on the cells y0 <= y < y1, z0 <= z < z1 of plane x (module docstring): f_b from',
-         '    slot b of x + s c_b, f*_b to slot bbar of x - s c_b; s = 1 (odd) needs 1 <= z0, z1 <= nz - 1',
-         '    and the mirrored constants (codegen.make_prm with -F)."""']
+         '    slot b of x + s c_b, f*_b to slot bbar of x - s c_b, the z neighbours at z + zmo and z + zpo',
+         '    (-s and +s in the bulk; wrapped at a periodic z end, _z_indices); s = 1 (odd) needs the',
+         '    mirrored constants (codegen.make_prm with -F)."""']
     L += _consts(vs, "    ")
     L += _index_setup()
     at = _aa_at(vs)
@@ -253,12 +259,13 @@ def _row(vs: VelocitySet) -> list[str]:
 def _plane_mix(vs: VelocitySet) -> list[str]:
     """The bulk rows y0 <= y < y1 of plane x, each cut into segments (CSR ``seg_ptr`` per row):
     ``seg_psm[s]`` picks the PSM body or the plain (forced) one for cells ``seg_lo[s] <= z < seg_hi[s]``
-    of its row; both AA parities (``s`` as in ``row_aa``). One call per plane: a call passes 2Q array
+    of its row, with the z neighbours at the segment's offsets ``seg_zmo[s]``, ``seg_zpo[s]``
+    (_z_indices); both AA parities (``s`` as in ``row_aa``). One call per plane: a call passes 2Q array
     structs and reloads the constants (~150 ns), which neither short runs of solid cells nor rows of
     ~50 cells can afford one call each. The PSM buffers are flat per plane, cell (y, z) at ``y nz + z``."""
     g, extra = _header(vs, True)
     L = ["@njit(**ROW_OPTIONS)",
-         f"def plane_mix({g}, x, y0, y1, seg_ptr, seg_lo, seg_hi, seg_psm, s, prm{extra}):",
+         f"def plane_mix({g}, x, y0, y1, seg_ptr, seg_lo, seg_hi, seg_psm, seg_zmo, seg_zpo, s, prm{extra}):",
          '    """AA step of the bulk rows of plane x by segments (codegen._plane_mix)."""']
     L += _consts(vs, "    ")
     L += _index_setup()
@@ -272,6 +279,8 @@ def _plane_mix(vs: VelocitySet) -> list[str]:
     L.append("        for sg in range(seg_ptr[y], seg_ptr[y + 1]):")
     for branch, psm in (("if seg_psm[sg]:", True), ("else:", False)):
         L.append(f"            {branch}")
+        L.append("                zmo = seg_zmo[sg]")
+        L.append("                zpo = seg_zpo[sg]")
         L.append("                for z in range(seg_lo[sg], seg_hi[sg]):")
         ind = "                    "
         L += _z_indices(ind)
@@ -288,8 +297,18 @@ def _driver(vs: VelocitySet) -> list[str]:
            "acc")
     psm = "bw, sx, sy, sz, ex, ey, ez, ntf"
 
-    def pick(ind, z0, z1, y0="y", y1="y + 1"):
-        return [f"{ind}row_aa({g}, x, {y0}, {y1}, {z0}, {z1}, sp, kp)"]
+    def pick(ind, z0, z1, zmo, zpo, y0="ylo", y1="y + 1"):
+        return [f"{ind}row_aa({g}, x, {y0}, {y1}, {z0}, {z1}, {zmo}, {zpo}, sp, kp)"]
+
+    def add_seg(ind, lo, hi, psm, zmo, zpo):
+        return [f"{ind}seg_lo[nseg] = {lo}", f"{ind}seg_hi[nseg] = {hi}", f"{ind}seg_psm[nseg] = {psm}",
+                f"{ind}seg_zmo[nseg] = {zmo}", f"{ind}seg_zpo[nseg] = {zpo}", f"{ind}nseg += 1"]
+
+    def wrap_cell(ind, ze, zmo, zpo):
+        # a periodic z end of the odd step: a one-cell segment of its own (its offsets wrap), PSM if
+        # the cell holds solid
+        return [f"{ind}k = solid_index[x, y, {ze}]", *add_seg(ind, ze, f"{ze} + 1", "k >= 0", zmo, zpo),
+                f"{ind}if k >= 0:", *gather_solid(ind + "    ", f"yoff + {ze}")]
 
     def gather_solid(ind, zz):
         # B(phi) and u_s in float64, stored in the population dtype by the plane buffers; the odd step
@@ -308,9 +327,10 @@ def _driver(vs: VelocitySet) -> list[str]:
         "    Not a Numba prange: the parallel-loop passes and the callees compiled again for the parallel",
         "    gufunc cost ~9 s more cold compile per stencil x precision (measured), for no run-time gain.",
         "    Bulk rows (kernels.bulk_row): the generated row kernels (blocks of rows) without solid, the",
-        "    plane kernel by segments (plain / PSM) with solid; the z ends of the bulk rows (at z faces,",
-        "    and the periodic wrap of the odd step) in two lines per plane and rows on non-periodic x/y",
-        '    faces take the general path (kernels.py)."""',
+        "    plane kernel by segments (plain / PSM) with solid; the periodic wrap of the odd step's z ends",
+        "    by the same kernels with wrapped z offsets (_z_indices); the z ends of the bulk rows at",
+        "    non-periodic z faces (two lines per plane) and rows on non-periodic x/y faces take the general",
+        '    path (kernels.py)."""',
         "    Q, nx, ny, nz = f.shape",
         "    dt = f.dtype",
         "    # the bulk kernels' parity: s = 0 even, 1 odd; the odd step runs mirrored (module docstring):",
@@ -319,9 +339,13 @@ def _driver(vs: VelocitySet) -> list[str]:
         "    kp = prm if parity == 0 else prm_odd",
         "    usgn = 1.0 - 2.0 * parity",
         "    zper = face_kind[4] == 0",
+        "    # z offsets of the bulk (-s, +s) and of the odd step's periodic wraps at z = 0 and z = nz - 1",
+        "    zmo_b, zpo_b = -sp, sp",
+        "    w0m, w0p, w1m, w1p = np.int64(nz - 1), np.int64(1), np.int64(-1), np.int64(1 - nz)",
         # the work buffers of a plane, allocated once per call and reused by each plane (every plane
         # writes what it reads of them)
         "    zs_row = np.arange(nz)",
+        "    z0w, z1w = np.int64(0), np.int64(nz - 1)",
         "    buf = np.empty((Q, nz), dt)",
         "    out = np.empty((Q, nz), dt)",
         "    rho, ux, uy, uz, usq, uF = (np.empty(nz, dt), np.empty(nz, dt), np.empty(nz, dt),",
@@ -332,8 +356,9 @@ def _driver(vs: VelocitySet) -> list[str]:
         "    bw, sx, sy, sz = np.empty(npl, dt), np.empty(npl, dt), np.empty(npl, dt), np.empty(npl, dt)",
         "    ex, ey, ez = np.empty(npl, dt), np.empty(npl, dt), np.empty(npl, dt)",
         "    # segments per row <= chunks per row <= nz // CHUNK + 1",
-        "    mseg = ny * (nz // CHUNK + 2) if has_solid or forced else 1",
+        "    mseg = ny * (nz // CHUNK + 4) if has_solid or forced else 1  # + the two wrap cells",
         "    seg_lo, seg_hi = np.empty(mseg, np.int64), np.empty(mseg, np.int64)",
+        "    seg_zmo, seg_zpo = np.empty(mseg, np.int64), np.empty(mseg, np.int64)",
         "    seg_psm = np.empty(mseg, np.bool_)",
         "    seg_ptr = np.zeros(ny + 1, np.int64)",
         "    # the z-end lines' buffers (at non-periodic z faces), sliced to each plane's bulk rows",
@@ -353,24 +378,32 @@ def _driver(vs: VelocitySet) -> list[str]:
         f"                general_row(f, x, y, parity, {gen}, zs_row, buf, out, rho, ux, uy, uz, usq, uF)",
         "                seg_ptr[y + 1] = nseg",
         "                continue",
-        "            zlo, zhi = 1, nz - 1",
-        "            if zper and parity == 0:",
-        "                zlo, zhi = 0, nz  # the even step touches no neighbour: whole row",
-        "            else:  # its z ends (a face, or the periodic wrap of the odd step) go with the plane's",
-        "                ys_bulk[nbulk] = y  # z-end lines (general_line) below",
+        "            zlo, zhi = np.int64(1), np.int64(nz - 1)",
+        "            wrap = False  # the odd step's periodic z ends: bulk kernels, wrapped offsets",
+        "            if zper:",
+        "                if parity == 0:",
+        "                    zlo, zhi = np.int64(0), np.int64(nz)  # the even step touches no neighbour",
+        "                else:",
+        "                    wrap = True",
+        "            else:  # its z ends at the z faces go with the plane's z-end lines (general_line) below",
+        "                ys_bulk[nbulk] = y",
         "                nbulk += 1",
         "            if not has_solid and not forced:  # blocks of rows by the unforced row kernels",
         "                if ylo < 0:",
         "                    ylo = y",
         "                if y == ny - 1 or not bulk_row(x, y + 1, nx, ny, nz, face_kind):",
-        *pick("                    ", "zlo", "zhi", "ylo", "y + 1"),
+        *pick("                    ", "zlo", "zhi", "zmo_b", "zpo_b"),
+        "                    if wrap:",
+        *pick("                        ", "z0w", "z0w + 1", "w0m", "w0p"),
+        *pick("                        ", "z1w", "z1w + 1", "w1m", "w1p"),
         "                    ylo = np.int64(-1)",
         "                continue",
-        "            if not has_solid:  # forced, no solid: the row is one plain segment of the plane kernel",
-        "                seg_lo[nseg] = zlo",
-        "                seg_hi[nseg] = zhi",
-        "                seg_psm[nseg] = False",
-        "                nseg += 1",
+        "            if not has_solid:  # forced, no solid: the row is plain segments of the plane kernel",
+        "                if wrap:",
+        *add_seg("                    ", "z0w", "z0w + 1", "False", "w0m", "w0p"),
+        *add_seg("                ", "zlo", "zhi", "False", "zmo_b", "zpo_b"),
+        "                if wrap:",
+        *add_seg("                    ", "z1w", "z1w + 1", "False", "w1m", "w1p"),
         "                seg_ptr[y + 1] = nseg",
         "                continue",
         "            # PSM plane: each bulk row cut into chunks of CHUNK cells from zlo; a chunk with a",
@@ -381,7 +414,9 @@ def _driver(vs: VelocitySet) -> list[str]:
         "            # cell costs ~25 ns, a vector one ~2). All the rows of the plane go in one call after",
         "            # this loop.",
         "            yoff = y * nz",
-        "            sy0 = nseg",
+        "            if wrap:",
+        *wrap_cell("                ", "z0w", "w0m", "w0p"),
+        "            sy0 = nseg  # chunks merge among themselves, never with a wrap cell",
         "            for zc in range(zlo, zhi, CHUNK):",
         "                zc1 = min(zc + CHUNK, zhi)",
         "                psm = False",
@@ -392,10 +427,7 @@ def _driver(vs: VelocitySet) -> list[str]:
         "                if nseg > sy0 and seg_psm[nseg - 1] == psm:",
         "                    seg_hi[nseg - 1] = zc1",
         "                else:",
-        "                    seg_lo[nseg] = zc",
-        "                    seg_hi[nseg] = zc1",
-        "                    seg_psm[nseg] = psm",
-        "                    nseg += 1",
+        *add_seg("                    ", "zc", "zc1", "psm", "zmo_b", "zpo_b"),
         "                if psm:",
         "                    for z in range(zc, zc1):",
         "                        k = solid_index[x, y, z]",
@@ -406,8 +438,10 @@ def _driver(vs: VelocitySet) -> list[str]:
         "                            sx[yoff + z] = 0",
         "                            sy[yoff + z] = 0",
         "                            sz[yoff + z] = 0",
+        "            if wrap:",
+        *wrap_cell("                ", "z1w", "w1m", "w1p"),
         "            seg_ptr[y + 1] = nseg",
-        "        if nbulk > 0:  # the z ends of the bulk rows (faces or periodic wrap): two lines per plane",
+        "        if nbulk > 0:  # the z ends of the bulk rows at non-periodic z faces: two lines per plane",
         "            ysb = ys_bulk[:nbulk]",
         "            zsl = zsl_all[:nbulk]",
         "            # buffers of exactly the line's length (contiguous views of the call's buffers)",
@@ -423,7 +457,8 @@ def _driver(vs: VelocitySet) -> list[str]:
         "                             usql, uFl)",
         "        if has_solid or forced:",
         "            y0 = np.int64(0)",
-        f"            plane_mix({g}, x, y0, ny, seg_ptr, seg_lo, seg_hi, seg_psm, sp, kp, {psm})",
+        f"            plane_mix({g}, x, y0, ny, seg_ptr, seg_lo, seg_hi, seg_psm, seg_zmo, seg_zpo, sp, kp,",
+        f"                      {psm})",
         "            for y in range(ny):",
         "                yoff = y * nz",
         "                for s in range(seg_ptr[y], seg_ptr[y + 1]):",

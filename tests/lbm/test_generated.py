@@ -50,7 +50,7 @@ def _compiled(vs, name, dtype):
     kern = njit(**opts)(ns[name])
     g = [np.ones((3, 3, 16), dtype) / vs.Q for _ in range(vs.Q)]
     prm = codegen.make_prm(vs, 1.6, 1.6, (0, 0, 0), dtype)
-    kern(*g, 1, 0, 3, 1, 15, 1, prm)
+    kern(*g, 1, 0, 3, 1, 15, -1, 1, 1, prm)  # x, y0, y1, z0, z1, zmo, zpo, s, prm
     return kern.inspect_llvm(kern.signatures[0])
 
 
@@ -80,8 +80,9 @@ def test_psm_loop_vectorises():
     seg_ptr = np.array([0, 0, 2, 2])
     seg_lo, seg_hi = np.array([1, 8]), np.array([8, 15])
     seg_psm = np.array([True, False])
+    seg_zmo, seg_zpo = np.array([-1, -1]), np.array([1, 1])
     prm = codegen.make_prm(D3Q15, 1.6, 1.6, (0, 0, 0), np.float32)
-    kern(*g, 1, 0, 3, seg_ptr, seg_lo, seg_hi, seg_psm, 1, prm, *row, np.float32(1))
+    kern(*g, 1, 0, 3, seg_ptr, seg_lo, seg_hi, seg_psm, seg_zmo, seg_zpo, 1, prm, *row, np.float32(1))
     ir = kern.inspect_llvm(kern.signatures[0])
     assert re.search(r"<\d+ x float>", ir) and "fpext" not in ir
     assert len(re.findall(r"^vector\.body\d*:", ir, re.M)) >= 2, "one of the two z loops did not vectorise"

@@ -16,10 +16,11 @@ CHUNK = 8  # PSM/plain segments are whole chunks of CHUNK cells (the vector widt
 
 
 @njit(**ROW_OPTIONS)
-def row_aa(g0, g1, g2, g3, g4, g5, g6, g7, g8, g9, g10, g11, g12, g13, g14, g15, g16, g17, g18, x, y0, y1, z0, z1, s, prm):
+def row_aa(g0, g1, g2, g3, g4, g5, g6, g7, g8, g9, g10, g11, g12, g13, g14, g15, g16, g17, g18, x, y0, y1, z0, z1, zmo, zpo, s, prm):
     """AA step on the cells y0 <= y < y1, z0 <= z < z1 of plane x (module docstring): f_b from
-    slot b of x + s c_b, f*_b to slot bbar of x - s c_b; s = 1 (odd) needs 1 <= z0, z1 <= nz - 1
-    and the mirrored constants (codegen.make_prm with -F)."""
+    slot b of x + s c_b, f*_b to slot bbar of x - s c_b, the z neighbours at z + zmo and z + zpo
+    (-s and +s in the bulk; wrapped at a periodic z end, _z_indices); s = 1 (odd) needs the
+    mirrored constants (codegen.make_prm with -F)."""
     omega_p = prm[0]
     omega_m = prm[1]
     hwp = prm[2]
@@ -69,8 +70,8 @@ def row_aa(g0, g1, g2, g3, g4, g5, g6, g7, g8, g9, g10, g11, g12, g13, g14, g15,
         yp = y + s if y + s < ny else 0
         for z in range(z0, z1):
             zc = np.uintp(z)  # unsigned: no negative-index wrap, the loop vectorises
-            zm = np.uintp(z - s)
-            zp = np.uintp(z + s)
+            zm = np.uintp(z + zmo)
+            zp = np.uintp(z + zpo)
             f0 = g0[x, y, zc]
             f1 = g1[xp, y, zc]
             f2 = g2[xm, y, zc]
@@ -215,7 +216,7 @@ def row_aa(g0, g1, g2, g3, g4, g5, g6, g7, g8, g9, g10, g11, g12, g13, g14, g15,
 
 
 @njit(**ROW_OPTIONS)
-def plane_mix(g0, g1, g2, g3, g4, g5, g6, g7, g8, g9, g10, g11, g12, g13, g14, g15, g16, g17, g18, x, y0, y1, seg_ptr, seg_lo, seg_hi, seg_psm, s, prm, bw, sx, sy, sz, ex, ey, ez, ntf):
+def plane_mix(g0, g1, g2, g3, g4, g5, g6, g7, g8, g9, g10, g11, g12, g13, g14, g15, g16, g17, g18, x, y0, y1, seg_ptr, seg_lo, seg_hi, seg_psm, seg_zmo, seg_zpo, s, prm, bw, sx, sy, sz, ex, ey, ez, ntf):
     """AA step of the bulk rows of plane x by segments (codegen._plane_mix)."""
     omega_p = prm[0]
     omega_m = prm[1]
@@ -268,10 +269,12 @@ def plane_mix(g0, g1, g2, g3, g4, g5, g6, g7, g8, g9, g10, g11, g12, g13, g14, g
         yoff = y * nz
         for sg in range(seg_ptr[y], seg_ptr[y + 1]):
             if seg_psm[sg]:
+                zmo = seg_zmo[sg]
+                zpo = seg_zpo[sg]
                 for z in range(seg_lo[sg], seg_hi[sg]):
                     zc = np.uintp(z)  # unsigned: no negative-index wrap, the loop vectorises
-                    zm = np.uintp(z - s)
-                    zp = np.uintp(z + s)
+                    zm = np.uintp(z + zmo)
+                    zp = np.uintp(z + zpo)
                     zb = np.uintp(yoff + z)
                     f0 = g0[x, y, zc]
                     f1 = g1[xp, y, zc]
@@ -477,10 +480,12 @@ def plane_mix(g0, g1, g2, g3, g4, g5, g6, g7, g8, g9, g10, g11, g12, g13, g14, g
                     ey[zb] = mb2 * (D3 + D7 - D9 + D15 + D17)
                     ez[zb] = mb2 * (D5 + D11 - D13 + D15 - D17)
             else:
+                zmo = seg_zmo[sg]
+                zpo = seg_zpo[sg]
                 for z in range(seg_lo[sg], seg_hi[sg]):
                     zc = np.uintp(z)  # unsigned: no negative-index wrap, the loop vectorises
-                    zm = np.uintp(z - s)
-                    zp = np.uintp(z + s)
+                    zm = np.uintp(z + zmo)
+                    zp = np.uintp(z + zpo)
                     f0 = g0[x, y, zc]
                     f1 = g1[xp, y, zc]
                     f2 = g2[xm, y, zc]
@@ -633,9 +638,10 @@ def aa_step(x0, x1, f, g0, g1, g2, g3, g4, g5, g6, g7, g8, g9, g10, g11, g12, g1
     Not a Numba prange: the parallel-loop passes and the callees compiled again for the parallel
     gufunc cost ~9 s more cold compile per stencil x precision (measured), for no run-time gain.
     Bulk rows (kernels.bulk_row): the generated row kernels (blocks of rows) without solid, the
-    plane kernel by segments (plain / PSM) with solid; the z ends of the bulk rows (at z faces,
-    and the periodic wrap of the odd step) in two lines per plane and rows on non-periodic x/y
-    faces take the general path (kernels.py)."""
+    plane kernel by segments (plain / PSM) with solid; the periodic wrap of the odd step's z ends
+    by the same kernels with wrapped z offsets (_z_indices); the z ends of the bulk rows at
+    non-periodic z faces (two lines per plane) and rows on non-periodic x/y faces take the general
+    path (kernels.py)."""
     Q, nx, ny, nz = f.shape
     dt = f.dtype
     # the bulk kernels' parity: s = 0 even, 1 odd; the odd step runs mirrored (module docstring):
@@ -644,7 +650,11 @@ def aa_step(x0, x1, f, g0, g1, g2, g3, g4, g5, g6, g7, g8, g9, g10, g11, g12, g1
     kp = prm if parity == 0 else prm_odd
     usgn = 1.0 - 2.0 * parity
     zper = face_kind[4] == 0
+    # z offsets of the bulk (-s, +s) and of the odd step's periodic wraps at z = 0 and z = nz - 1
+    zmo_b, zpo_b = -sp, sp
+    w0m, w0p, w1m, w1p = np.int64(nz - 1), np.int64(1), np.int64(-1), np.int64(1 - nz)
     zs_row = np.arange(nz)
+    z0w, z1w = np.int64(0), np.int64(nz - 1)
     buf = np.empty((Q, nz), dt)
     out = np.empty((Q, nz), dt)
     rho, ux, uy, uz, usq, uF = (np.empty(nz, dt), np.empty(nz, dt), np.empty(nz, dt),
@@ -655,8 +665,9 @@ def aa_step(x0, x1, f, g0, g1, g2, g3, g4, g5, g6, g7, g8, g9, g10, g11, g12, g1
     bw, sx, sy, sz = np.empty(npl, dt), np.empty(npl, dt), np.empty(npl, dt), np.empty(npl, dt)
     ex, ey, ez = np.empty(npl, dt), np.empty(npl, dt), np.empty(npl, dt)
     # segments per row <= chunks per row <= nz // CHUNK + 1
-    mseg = ny * (nz // CHUNK + 2) if has_solid or forced else 1
+    mseg = ny * (nz // CHUNK + 4) if has_solid or forced else 1  # + the two wrap cells
     seg_lo, seg_hi = np.empty(mseg, np.int64), np.empty(mseg, np.int64)
+    seg_zmo, seg_zpo = np.empty(mseg, np.int64), np.empty(mseg, np.int64)
     seg_psm = np.empty(mseg, np.bool_)
     seg_ptr = np.zeros(ny + 1, np.int64)
     # the z-end lines' buffers (at non-periodic z faces), sliced to each plane's bulk rows
@@ -676,24 +687,47 @@ def aa_step(x0, x1, f, g0, g1, g2, g3, g4, g5, g6, g7, g8, g9, g10, g11, g12, g1
                 general_row(f, x, y, parity, ci, c, w, opp, kprm, face_kind, face_val, has_solid, solid_index, phi, u_s, exchange, nt, tw, acc, zs_row, buf, out, rho, ux, uy, uz, usq, uF)
                 seg_ptr[y + 1] = nseg
                 continue
-            zlo, zhi = 1, nz - 1
-            if zper and parity == 0:
-                zlo, zhi = 0, nz  # the even step touches no neighbour: whole row
-            else:  # its z ends (a face, or the periodic wrap of the odd step) go with the plane's
-                ys_bulk[nbulk] = y  # z-end lines (general_line) below
+            zlo, zhi = np.int64(1), np.int64(nz - 1)
+            wrap = False  # the odd step's periodic z ends: bulk kernels, wrapped offsets
+            if zper:
+                if parity == 0:
+                    zlo, zhi = np.int64(0), np.int64(nz)  # the even step touches no neighbour
+                else:
+                    wrap = True
+            else:  # its z ends at the z faces go with the plane's z-end lines (general_line) below
+                ys_bulk[nbulk] = y
                 nbulk += 1
             if not has_solid and not forced:  # blocks of rows by the unforced row kernels
                 if ylo < 0:
                     ylo = y
                 if y == ny - 1 or not bulk_row(x, y + 1, nx, ny, nz, face_kind):
-                    row_aa(g0, g1, g2, g3, g4, g5, g6, g7, g8, g9, g10, g11, g12, g13, g14, g15, g16, g17, g18, x, ylo, y + 1, zlo, zhi, sp, kp)
+                    row_aa(g0, g1, g2, g3, g4, g5, g6, g7, g8, g9, g10, g11, g12, g13, g14, g15, g16, g17, g18, x, ylo, y + 1, zlo, zhi, zmo_b, zpo_b, sp, kp)
+                    if wrap:
+                        row_aa(g0, g1, g2, g3, g4, g5, g6, g7, g8, g9, g10, g11, g12, g13, g14, g15, g16, g17, g18, x, ylo, y + 1, z0w, z0w + 1, w0m, w0p, sp, kp)
+                        row_aa(g0, g1, g2, g3, g4, g5, g6, g7, g8, g9, g10, g11, g12, g13, g14, g15, g16, g17, g18, x, ylo, y + 1, z1w, z1w + 1, w1m, w1p, sp, kp)
                     ylo = np.int64(-1)
                 continue
-            if not has_solid:  # forced, no solid: the row is one plain segment of the plane kernel
+            if not has_solid:  # forced, no solid: the row is plain segments of the plane kernel
+                if wrap:
+                    seg_lo[nseg] = z0w
+                    seg_hi[nseg] = z0w + 1
+                    seg_psm[nseg] = False
+                    seg_zmo[nseg] = w0m
+                    seg_zpo[nseg] = w0p
+                    nseg += 1
                 seg_lo[nseg] = zlo
                 seg_hi[nseg] = zhi
                 seg_psm[nseg] = False
+                seg_zmo[nseg] = zmo_b
+                seg_zpo[nseg] = zpo_b
                 nseg += 1
+                if wrap:
+                    seg_lo[nseg] = z1w
+                    seg_hi[nseg] = z1w + 1
+                    seg_psm[nseg] = False
+                    seg_zmo[nseg] = w1m
+                    seg_zpo[nseg] = w1p
+                    nseg += 1
                 seg_ptr[y + 1] = nseg
                 continue
             # PSM plane: each bulk row cut into chunks of CHUNK cells from zlo; a chunk with a
@@ -704,7 +738,20 @@ def aa_step(x0, x1, f, g0, g1, g2, g3, g4, g5, g6, g7, g8, g9, g10, g11, g12, g1
             # cell costs ~25 ns, a vector one ~2). All the rows of the plane go in one call after
             # this loop.
             yoff = y * nz
-            sy0 = nseg
+            if wrap:
+                k = solid_index[x, y, z0w]
+                seg_lo[nseg] = z0w
+                seg_hi[nseg] = z0w + 1
+                seg_psm[nseg] = k >= 0
+                seg_zmo[nseg] = w0m
+                seg_zpo[nseg] = w0p
+                nseg += 1
+                if k >= 0:
+                    bw[yoff + z0w] = psm_weight(phi[k], nt, tw)
+                    sx[yoff + z0w] = usgn * u_s[k, 0]
+                    sy[yoff + z0w] = usgn * u_s[k, 1]
+                    sz[yoff + z0w] = usgn * u_s[k, 2]
+            sy0 = nseg  # chunks merge among themselves, never with a wrap cell
             for zc in range(zlo, zhi, CHUNK):
                 zc1 = min(zc + CHUNK, zhi)
                 psm = False
@@ -718,6 +765,8 @@ def aa_step(x0, x1, f, g0, g1, g2, g3, g4, g5, g6, g7, g8, g9, g10, g11, g12, g1
                     seg_lo[nseg] = zc
                     seg_hi[nseg] = zc1
                     seg_psm[nseg] = psm
+                    seg_zmo[nseg] = zmo_b
+                    seg_zpo[nseg] = zpo_b
                     nseg += 1
                 if psm:
                     for z in range(zc, zc1):
@@ -732,8 +781,21 @@ def aa_step(x0, x1, f, g0, g1, g2, g3, g4, g5, g6, g7, g8, g9, g10, g11, g12, g1
                             sx[yoff + z] = 0
                             sy[yoff + z] = 0
                             sz[yoff + z] = 0
+            if wrap:
+                k = solid_index[x, y, z1w]
+                seg_lo[nseg] = z1w
+                seg_hi[nseg] = z1w + 1
+                seg_psm[nseg] = k >= 0
+                seg_zmo[nseg] = w1m
+                seg_zpo[nseg] = w1p
+                nseg += 1
+                if k >= 0:
+                    bw[yoff + z1w] = psm_weight(phi[k], nt, tw)
+                    sx[yoff + z1w] = usgn * u_s[k, 0]
+                    sy[yoff + z1w] = usgn * u_s[k, 1]
+                    sz[yoff + z1w] = usgn * u_s[k, 2]
             seg_ptr[y + 1] = nseg
-        if nbulk > 0:  # the z ends of the bulk rows (faces or periodic wrap): two lines per plane
+        if nbulk > 0:  # the z ends of the bulk rows at non-periodic z faces: two lines per plane
             ysb = ys_bulk[:nbulk]
             zsl = zsl_all[:nbulk]
             # buffers of exactly the line's length (contiguous views of the call's buffers)
@@ -749,7 +811,8 @@ def aa_step(x0, x1, f, g0, g1, g2, g3, g4, g5, g6, g7, g8, g9, g10, g11, g12, g1
                              usql, uFl)
         if has_solid or forced:
             y0 = np.int64(0)
-            plane_mix(g0, g1, g2, g3, g4, g5, g6, g7, g8, g9, g10, g11, g12, g13, g14, g15, g16, g17, g18, x, y0, ny, seg_ptr, seg_lo, seg_hi, seg_psm, sp, kp, bw, sx, sy, sz, ex, ey, ez, ntf)
+            plane_mix(g0, g1, g2, g3, g4, g5, g6, g7, g8, g9, g10, g11, g12, g13, g14, g15, g16, g17, g18, x, y0, ny, seg_ptr, seg_lo, seg_hi, seg_psm, seg_zmo, seg_zpo, sp, kp,
+                      bw, sx, sy, sz, ex, ey, ez, ntf)
             for y in range(ny):
                 yoff = y * nz
                 for s in range(seg_ptr[y], seg_ptr[y + 1]):
