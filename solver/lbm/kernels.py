@@ -13,7 +13,8 @@ memory it writes, so rows run in parallel without races (slabs of x-planes on th
 Boundary links (faces.py): the *writer* of a population that leaves the box through a wall or
 pressure face applies the reflection rule and stores the result where the reader will look
 for it -- slot ``abar`` of its own cell; the reader of an incoming crossing link reads slot a
-of its own cell. Per row only the z ends and rows on an x or y face take the slow path.
+of its own cell. Only the z ends of rows at a non-periodic z face and rows on a non-periodic x or
+y face take the slow path (the periodic wrap of the z ends runs in the bulk kernels, codegen.py).
 
 Collision (collision.py): BGK is TRT with omega- = omega+; Guo forcing; PSM blend
 (MISSION eq. 12, psm.py) on cells with ``solid_index >= 0``. Every float literal comes from the
