@@ -22,6 +22,13 @@ Collision (collision.py): BGK is TRT with omega- = omega+; Guo forcing; PSM blen
 
 ``prm`` layout: see ``PRM`` below.
 
+The buffer helpers of the general path (line gather and scatter, moments, collision, the face rules)
+compile with the bulk kernels' options (``_numba_noalias.ROW_OPTIONS``): their array arguments are
+distinct arrays (populations, row buffers, moments; the ones that alias are only read), so
+``noalias`` is truthful, and with the numpy error model the pressure rule's divisions no longer keep
+its loop scalar. On the seepage column (30 x 30 x 59, pressure faces in z, 1 thread) the z faces'
+cost fell from 124-127 to 102-103 ns per end cell above the periodic step (two alternations).
+
 Since the generated kernels (codegen.py, ``_generated/``) took over the bulk, this module is the
 *general path*: ``general_row`` (rows on non-periodic x/y faces) and ``general_line`` (the z ends
 at non-periodic z faces) handle any link kind, and ``aa_moments`` / ``aa_populations`` read the state.
@@ -31,6 +38,8 @@ from __future__ import annotations
 
 import numpy as np
 from numba import njit
+
+from solver.lbm._numba_noalias import ROW_OPTIONS
 
 PRM = ("omega_p", "omega_m", "Fx", "Fy", "Fz", "g_p", "g_m", "zero", "one", "half", "three", "p4_5", "p1_5",
        "nine", "two", "six")
@@ -170,7 +179,7 @@ def _scatter_row(f, x, y, parity, ci, opp, face_kind, out):
                 f[a, xd, yd, zd] = out[a, z]
 
 
-@njit(cache=True)
+@njit(**ROW_OPTIONS)
 def _moments_row(buf, c, prm, rho, ux, uy, uz):
     """rho (eq. 9) and Guo-shifted u = (sum f c + F/2)/rho (eq. 10) of a row."""
     Q, nz = buf.shape
@@ -206,7 +215,7 @@ def _moments_row(buf, c, prm, rho, ux, uy, uz):
         uz[z] = (uz[z] + hfz) * inv
 
 
-@njit(cache=True)
+@njit(**ROW_OPTIONS)
 def _collide_row(buf, out, c, w, prm, rho, ux, uy, uz, usq, uF):
     """TRT (BGK when omega- = omega+) with Guo forcing; buf -> out, pairwise (a, abar)."""
     Q, nz = buf.shape
@@ -334,7 +343,7 @@ def _psm_row(buf, out, sidx, x, ys, zs, phi, u_s, exchange, nt, tw, acc, c, w, o
             exchange[k, 2] = ez
 
 
-@njit(cache=True)
+@njit(**ROW_OPTIONS)
 def _off_diagonal_flux(buf, c, pofd):
     """The off-diagonal momentum flux of every buffer column: ``pofd[0, z] = sum_b c_bx c_by f_b``,
     ``pofd[1]`` the xz, ``pofd[2]`` the yz component (the pressure rule's Pi_Nt, index N + t - 1)."""
@@ -350,7 +359,7 @@ def _off_diagonal_flux(buf, c, pofd):
                     pofd[k, z] += cb * buf[b, z]
 
 
-@njit(cache=True)
+@njit(**ROW_OPTIONS)
 def _reflect_cells(buf, out, a, abar, z0, z1, kind, fc, c, w, face_val, prm, rho, ux, uy, uz, usq, pofd):
     """Wall (1): f -= 6 w rho (c . u_w); pressure (2): anti-bounce-back with the even
     non-equilibrium correction, f = -f + 2 w rho_w s_w + (2 - omega+) ((f_a + f_abar)/2 - w rho s),
@@ -442,7 +451,7 @@ def _reflect(buf, out, x, y, shape, ci, c, w, opp, face_kind, face_val, prm, rho
                 break
 
 
-@njit(cache=True)
+@njit(**ROW_OPTIONS)
 def _gather_line(f, x, ys, z, parity, ci, opp, face_kind, buf):
     """Pre-collision populations of the cells (x, ys[j], z) into buf[:, j]. The rows ys are bulk rows
     (``bulk_row``): their x and y neighbours are inside the box or periodic images, so only the z
@@ -473,7 +482,7 @@ def _gather_line(f, x, ys, z, parity, ci, opp, face_kind, buf):
             buf[a, j] = f[ao, xs, yy, zs]
 
 
-@njit(cache=True)
+@njit(**ROW_OPTIONS)
 def _scatter_line(f, x, ys, z, parity, ci, opp, face_kind, out):
     """Write the post-collision columns out[:, j] of cells (x, ys[j], z) to their AA destinations."""
     Q, nx, ny, nz = f.shape
