@@ -6,6 +6,12 @@ periodic axes) are stored in CSR form (``row_ptr``, ``nbr``, rows sorted by j), 
 pair order) so that each particle can gather its forces without write races. The list is rebuilt when
 some particle has moved more than ``skin/2`` since the last build; that guarantees no contact is
 missed. The tangential history of pairs present in both lists is carried over.
+
+The build is serial: it runs only when the list is rebuilt (not every DEM step), and as a ``prange``
+kernel with the scan inlined into both passes and NumPy's sort on each row it took 9.6 s of cold
+compile, the longest of the particle side (the warmup's critical path, solver/warmup.py); serial, the
+scan compiled once and rows ordered by an insertion sort (a row holds the few neighbours of one
+sphere), it compiles in a fraction of that and gives the same lists.
 """
 
 from __future__ import annotations
@@ -13,7 +19,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit, prange
+from numba import njit
 
 
 def cell_grid(lo: np.ndarray, hi: np.ndarray, cutoff: float) -> tuple[np.ndarray, np.ndarray]:
@@ -74,8 +80,11 @@ def _axis_cells(c, n, periodic, out):
     return m
 
 
-@njit(cache=True, inline="always")
-def _scan(i, x, radius, skin, lo, cell_len, ncell, start, members, box_len, periodic, out, write):
+@njit(cache=True)
+def _scan(i, x, radius, skin, lo, cell_len, ncell, start, members, box_len, periodic, out, off, write):
+    """Count the candidate neighbours j > i of sphere i; with ``write`` also store them at
+    ``out[off:]``. (``out`` is the whole list and ``write`` a variable, not a slice and a literal:
+    either would compile the scan once more, for another type.)"""
     ci = _cell_of(x[i], lo, cell_len, ncell)[1]
     ax = np.empty(3, np.int64)
     ay = np.empty(3, np.int64)
@@ -101,30 +110,43 @@ def _scan(i, x, radius, skin, lo, cell_len, ncell, start, members, box_len, peri
                     rc = radius[i] + radius[j] + skin
                     if d2 < rc * rc:
                         if write:
-                            out[count] = j
+                            out[off + count] = j
                         count += 1
     return count
 
 
-@njit(cache=True, parallel=True)
+@njit(cache=True)
+def _sort_row(nbr, lo, hi):
+    """Insertion sort of ``nbr[lo:hi]`` in place (a row: the few candidate neighbours of one sphere)."""
+    for p in range(lo + 1, hi):
+        v = nbr[p]
+        q = p - 1
+        while q >= lo and nbr[q] > v:
+            nbr[q + 1] = nbr[q]
+            q -= 1
+        nbr[q + 1] = v
+
+
+@njit(cache=True)
 def build_pairs(x, radius, skin, lo, cell_len, ncell, box_len, periodic):
     """Return ``row_ptr, nbr, rev_ptr, rev_pair`` for the current positions."""
     n = x.shape[0]
     start, members = _bin(x, lo, cell_len, ncell)
     counts = np.zeros(n, np.int64)
     dummy = np.empty(0, np.int64)
-    for i in prange(n):
-        counts[i] = _scan(
-            i, x, radius, skin, lo, cell_len, ncell, start, members, box_len, periodic, dummy, False
-        )
+    zero = np.int64(0)
+    count_only, store = n < 0, n >= 0  # False, True as variables (see _scan)
+    for i in range(n):
+        counts[i] = _scan(i, x, radius, skin, lo, cell_len, ncell, start, members, box_len, periodic, dummy,
+                          zero, count_only)
     row_ptr = np.zeros(n + 1, np.int64)
     for i in range(n):
         row_ptr[i + 1] = row_ptr[i] + counts[i]
     nbr = np.empty(row_ptr[n], np.int64)
-    for i in prange(n):
-        row = nbr[row_ptr[i] : row_ptr[i + 1]]
-        _scan(i, x, radius, skin, lo, cell_len, ncell, start, members, box_len, periodic, row, True)
-        row.sort()
+    for i in range(n):
+        _scan(i, x, radius, skin, lo, cell_len, ncell, start, members, box_len, periodic, nbr, row_ptr[i],
+              store)
+        _sort_row(nbr, row_ptr[i], row_ptr[i + 1])
     rev_ptr = np.zeros(n + 1, np.int64)
     for p in range(nbr.shape[0]):
         rev_ptr[nbr[p] + 1] += 1
@@ -139,11 +161,11 @@ def build_pairs(x, radius, skin, lo, cell_len, ncell, box_len, periodic):
     return row_ptr, nbr, rev_ptr, rev_pair
 
 
-@njit(cache=True, parallel=True)
+@njit(cache=True)
 def carry_history(old_ptr, old_nbr, old_hist, new_ptr, new_nbr, new_hist):
     """Copy the tangential history of pairs present in the old list into the new one (rows sorted)."""
     n = new_ptr.shape[0] - 1
-    for i in prange(n):
+    for i in range(n):
         q = old_ptr[i]
         qend = old_ptr[i + 1]
         for p in range(new_ptr[i], new_ptr[i + 1]):
