@@ -10,7 +10,9 @@ With ``--jobs 2`` (the rule's ``threads: 2``) the compile is split in two proces
 compiles the LBM kernels (:func:`warm_lbm`) while this process compiles the particle side -- DEM,
 solid fraction, force sum (:func:`warm_particles`); the two write disjoint cache files. The tiny
 scenes then run as before and load everything from the cache (they compile whatever the split
-missed). Measured on the 2-core machine: 54 s in one process, see the README for the split.
+missed). Measured on the 2-core machine (session 9, fresh Numba cache, D3Q19 float32 TRT): the LBM
+child 20.7 s, the particle side 25.3 s (31.9 s before the neighbour list's build went serial), so
+``--jobs 2`` takes 25-26 s (33-35 s before); see the README for the whole sweep.
 """
 
 from __future__ import annotations
