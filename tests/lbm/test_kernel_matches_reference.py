@@ -66,13 +66,16 @@ def test_kernel_matches_reference(stencil, collision, precision, faces):
     np.testing.assert_allclose(fl.density(), rho_ref, rtol=0, atol=20 * ATOL[precision])
 
 
+@pytest.mark.parametrize("face_set", ["pressure_z_walls_xy", "moving_walls_y"])
 @pytest.mark.parametrize("weighting", ["paper", "noble_torczynski"])
 @pytest.mark.parametrize("precision", ["float32", "float64"])
 @pytest.mark.parametrize("collision", ["BGK", "TRT"])
 @pytest.mark.parametrize("stencil", ["D3Q15", "D3Q19"])
-def test_psm_kernel_matches_reference(stencil, collision, precision, weighting):
+def test_psm_kernel_matches_reference(stencil, collision, precision, weighting, face_set):
+    """Solid on 30% of the cells, with z faces (the z-end lines of the general path) and with periodic
+    z (the odd step's wrap cells in the bulk kernels)."""
     rng = np.random.default_rng(2)
-    faces = FACE_SETS["pressure_z_walls_xy"]
+    faces = FACE_SETS[face_set]
     F = (0.0, 1e-4, -1e-4)
     tau = 0.9
     fl = Fluid(SHAPE, stencil=stencil, collision=collision, tau=tau, precision=precision, faces=faces,
@@ -98,8 +101,8 @@ def test_psm_row_segments_match_reference(stencil, precision):
     """Rows cut into chunks of CHUNK = 8 cells (codegen._driver): chunks with solid on the PSM body
     (B = 0 on their fluid cells), a fluid chunk between them ([16, 24) even, [17, 25) odd) and
     fluid-only rows on the plain one, a short last chunk (the odd step's [33, 39)), and solid on the
-    periodic z ends (the odd step's z-end lines, kernels.general_line); the same to round-off as the
-    reference."""
+    periodic z ends (the odd step's wrap cells: one-cell segments with wrapped z offsets,
+    codegen._z_indices); the same to round-off as the reference."""
     rng = np.random.default_rng(3)
     shape = (4, 5, 40)
     tau = 0.8
