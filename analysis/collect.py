@@ -3,7 +3,9 @@
 Dims ``gradient`` (the configured hydraulic gradient across the bed, ascending), ``layer`` (1 = top),
 ``time``. Variables ``effective_stress_zz(gradient, layer, time)`` [Pa], ``layer_depth(layer)`` [m],
 ``bed_height``, ``measured_gradient``, ``darcy_velocity``, ``porosity``, ``lid_pressure`` (the DEM lid's
-push on the grains: > 0 once the bed has reached the top of the column), ``bed_dispersed``
+push on the grains: > 0 once the bed has reached the top of the column), ``bed_dispersed``,
+``interior_gradient`` (the gradient in the slab of the bulk porosity: with ``darcy_velocity`` and
+``fluid_viscosity`` it gives the bulk permeability, :func:`analysis.gradient.permeability`)
 ``(gradient, time)``;
 ``terzaghi_stress_zz`` (Terzaghi's principle on the actual specimen), ``buoyant_weight_above``,
 ``excess_pore_pressure``, ``seepage_force_above``, ``love_weber_zz_by_centre``, ``layer_displacement``
@@ -128,6 +130,9 @@ def collect(gradients: list[float], datasets: list[xr.Dataset], names: list[str]
             "darcy_velocity": var(("gradient", "time"), stack("darcy_velocity"), "m s-1",
                                   "superficial (Darcy) velocity inside the bed"),
             "porosity": var(("gradient", "time"), porosity, "1", "bulk porosity of the bed interior"),
+            **({"interior_gradient": var(("gradient", "time"), stack("interior_gradient"), "1",
+                                         ref["interior_gradient"].attrs["long_name"])}
+               if all("interior_gradient" in ds.variables for ds in datasets) else {}),
             "lid_pressure": var(("gradient", "time"), stack("lid_pressure"), "Pa",
                                 ref["lid_pressure"].attrs["long_name"]),
             "bed_dispersed": xr.Variable(("gradient", "time"), np.stack([
@@ -152,6 +157,10 @@ def collect(gradients: list[float], datasets: list[xr.Dataset], names: list[str]
         porosity_initial=porosity_initial,
         layer_depth_spread_m=spread,
         **shared,
+        # the grains' mean diameter [m] (for Kozeny-Carman), where every stress file states it
+        **({"mean_diameter": _same_float([float(ds.attrs["mean_diameter"]) for ds in datasets],
+                                         "mean_diameter")}
+           if all("mean_diameter" in ds.attrs for ds in datasets) else {}),
         run_config_sha256=" ".join(str(ds.attrs.get("run_config_sha256", "")) for ds in datasets),
         run_code_version=" ".join(sorted({str(ds.attrs.get("run_code_version", "")) for ds in datasets})),
         stress_code_version=" ".join(sorted({str(ds.attrs.get("code_version", "")) for ds in datasets})),

@@ -13,6 +13,16 @@ e.g. a bed resting on the bottom face lies half a cell below the first slice cen
 The Darcy velocity is the superficial velocity ``(1/A) sum (1 - phi) u_z dx^2`` averaged over the slices
 whose centres lie inside the bed, ``z_b <= z_slice <= z_t``; by continuity of an incompressible flow it
 is uniform in z at steady state, so the average only reduces noise.
+
+**Interior gradient and permeability.** A bed a few grains deep has loose zones at its ends (the solid
+fraction falls from the bulk value to zero over about a diameter at the surface, and the packing is
+looser against the bottom plate) that carry less of the head loss per height than the bulk. The
+**interior gradient** is the least-squares slope of the excess-pressure profile over the slices whose
+centres lie in the bed interior ``[z_b + d, z_t - d]`` -- the slab that defines the bulk porosity
+(analysis/bed.py) -- so that Darcy's law in the bulk, ``k = nu q / (g i_interior)`` (:func:`permeability`,
+with the *simulated* kinematic viscosity nu), compares with Kozeny-Carman at the bulk porosity on the
+same slab. ``k`` from the manometer gradient ``i`` across the whole bed is the bed's effective
+permeability, loose ends included; it is not comparable with Kozeny-Carman at the bulk porosity.
 """
 
 from __future__ import annotations
@@ -88,3 +98,53 @@ def darcy_velocity(z_slice: np.ndarray, superficial_velocity: np.ndarray, z_bott
             )
         out[t] = q[t, inside].mean()
     return out
+
+
+MIN_INTERIOR_SLICES = 3  # fewest slice centres the interior slope is fitted through
+
+
+def interior_gradient(
+    z_slice: np.ndarray, pressure: np.ndarray, z_lo, z_hi, fluid_density: float, gravity: float
+) -> np.ndarray:
+    """Hydraulic gradient in the bed interior: ``-(dp/dz) / (rho_f g)``, the least-squares slope of the
+    excess pressure over the slices with centres in ``[z_lo, z_hi]``, per time (module docstring).
+
+    ``pressure (T, S)`` [Pa] on ``z_slice (S,)`` [m]; ``z_lo``, ``z_hi`` (T,) [m]. A time whose interval
+    holds fewer than ``MIN_INTERIOR_SLICES`` slice centres (a bed only ~2 diameters deep, or one that
+    boiled apart) gets the manometer gradient across ``[z_lo, z_hi]`` (:func:`measured_gradient`)
+    instead, so the value is always defined. Returns ``(T,)`` [1].
+    """
+    z_slice = _check_slices(z_slice)
+    pressure = np.atleast_2d(np.asarray(pressure, dtype=float))
+    z_lo = np.broadcast_to(np.asarray(z_lo, dtype=float), (pressure.shape[0],))
+    z_hi = np.broadcast_to(np.asarray(z_hi, dtype=float), (pressure.shape[0],))
+    if fluid_density <= 0 or gravity <= 0:
+        raise ValueError(
+            f"fluid_density ({fluid_density}) and gravity ({gravity}) must be positive for a gradient"
+        )
+    out = np.empty(pressure.shape[0])
+    for t in range(pressure.shape[0]):
+        inside = (z_slice >= z_lo[t]) & (z_slice <= z_hi[t])
+        if inside.sum() >= MIN_INTERIOR_SLICES:
+            slope = np.polyfit(z_slice[inside], pressure[t, inside], 1)[0]
+            out[t] = -slope / (fluid_density * gravity) + 0.0
+        else:
+            out[t] = measured_gradient(z_slice, pressure[t:t + 1], z_lo[t], z_hi[t], fluid_density,
+                                       gravity)[0]
+    return out
+
+
+def permeability(darcy: np.ndarray, gradient: np.ndarray, viscosity: float, gravity: float) -> np.ndarray:
+    """Darcy's law for the intrinsic permeability, ``k = nu q / (g i)`` [m2], from the Darcy velocity
+    ``q`` [m s-1] and the hydraulic gradient ``i`` [1] driving it, with the kinematic viscosity ``nu``
+    [m2 s-1] that the fluid had (the simulated one where the viscosity was scaled). Where ``|i|`` is
+    below 1e-6 (no flow is driven) k is undefined: a clear error, never a NaN or inf."""
+    darcy = np.asarray(darcy, dtype=float)
+    gradient = np.asarray(gradient, dtype=float)
+    if viscosity <= 0 or gravity <= 0:
+        raise ValueError(f"viscosity ({viscosity}) and gravity ({gravity}) must be positive for a "
+                         "permeability")
+    if np.any(np.abs(gradient) < 1e-6):
+        raise ValueError(f"hydraulic gradient {gradient.min():.3g}: |i| < 1e-6 drives no flow, the "
+                         "permeability is undefined; take it from a run with i > 0")
+    return viscosity * darcy / (gravity * gradient)

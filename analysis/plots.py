@@ -262,6 +262,7 @@ def _report(sweep, path: Path, k: int, i_c: float, gamma_w: float, expansion: np
             f"| {float(sweep['darcy_velocity'].values[n, k]):.4g} | {100 * expansion[n]:.3f} | {r.regime} "
             f"| {verdict} |"
         )
+    lines += _permeability_lines(sweep, rows, k)
     lines += ["", "sigma'_zz / Terzaghi on the specimen (the floor: 1 +- 0.15 below i_c):", "",
               f"| i | regime | {cols} |", sep]
     lines += [f"| {r.gradient:.4g} | {r.regime} | {fmt(r.ratio_terzaghi)} |"
@@ -320,6 +321,42 @@ def _report(sweep, path: Path, k: int, i_c: float, gamma_w: float, expansion: np
     lines += ["", "## Run warnings", ""]
     lines += [f"- i = {g}: {msg}" for g, msgs in warned.items() for msg in msgs] or ["none"]
     return _atomic(path, lambda tmp: tmp.write_text("\n".join(lines) + "\n"))
+
+
+def _permeability_lines(sweep, rows, k: int) -> list[str]:
+    """The bed's permeability below i_c against Kozeny-Carman (analysis/gradient.py, module docstring):
+    in the interior (the slab of the bulk porosity) and over the whole bed, loose ends included."""
+    from analysis.gradient import permeability
+    from solver.units import kozeny_carman_permeability
+
+    if "interior_gradient" not in sweep.variables or "mean_diameter" not in sweep.attrs:
+        return []
+    nu, g = float(sweep.attrs["fluid_viscosity"]), float(sweep.attrs["gravity"])
+    d = float(sweep.attrs["mean_diameter"])
+    out = ["", "## Permeability below i_c", "",
+           "Darcy's law k = nu q / (g i) with the simulated viscosity nu = "
+           f"{nu:.4g} m2/s; Kozeny-Carman d^2 n^3 / (180 (1 - n)^2) at the bulk porosity n of the bed "
+           f"interior (one diameter off each end), d = {d:.4g} m. **Interior**: i from the slope of the "
+           "excess pressure over that same slab, the like-for-like comparison. **Whole bed**: i from the "
+           "manometers at the bed's ends, whose loose zones carry less head loss per height (not "
+           "comparable with Kozeny-Carman at the bulk n).", "",
+           "| i | interior i | q [m/s] | n | k interior [m2] | k / k_KC | whole bed: k / k_KC |",
+           "|---|---|---|---|---|---|---|"]
+    for n, r in enumerate(rows):
+        if r.regime != "below" or r.gradient <= 0:
+            continue
+        q = float(sweep["darcy_velocity"].values[n, k])
+        i_in = float(sweep["interior_gradient"].values[n, k])
+        i_bed = float(sweep["measured_gradient"].values[n, k])
+        por = float(sweep["porosity"].values[n, k])
+        if min(i_in, i_bed) < 1e-6:  # no flow driven across this bed: k undefined
+            continue
+        k_kc = kozeny_carman_permeability(d, por)
+        k_in = float(permeability(q, i_in, nu, g))
+        k_bed = float(permeability(q, i_bed, nu, g))
+        out.append(f"| {r.gradient:.4g} | {i_in:.4f} | {q:.4g} | {por:.4f} | {k_in:.4g} | {k_in / k_kc:.3f} "
+                   f"| {k_bed / k_kc:.3f} |")
+    return out
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -56,7 +56,7 @@ import numpy as np
 import xarray as xr
 
 from analysis.bed import bed_geometry_series
-from analysis.gradient import darcy_velocity, interpolate_profile, measured_gradient
+from analysis.gradient import darcy_velocity, interior_gradient, interpolate_profile, measured_gradient
 
 COMPONENTS = ("xx", "yy", "zz", "xy", "xz", "yz")
 _COMPONENT_INDEX = ((0, 0), (1, 1), (2, 2), (0, 1), (0, 2), (1, 2))
@@ -394,6 +394,9 @@ def analyse_run(run: xr.Dataset, n_layers: int = 5) -> xr.Dataset:
 
     grad = measured_gradient(z_slice, pressure, bed["z_bottom"], bed["z_top"], rho_f, gravity)
     darcy = darcy_velocity(z_slice, run["superficial_velocity"].values, bed["z_bottom"], bed["z_top"])
+    d_mean = 2.0 * float(radius.mean())  # the interior: the slab of the bulk porosity (analysis/bed.py)
+    grad_in = interior_gradient(z_slice, pressure, bed["z_bottom"] + d_mean, bed["z_top"] - d_mean, rho_f,
+                                gravity)
 
     sigma += 0.0  # no negative zeros in the file
     uniform = bool(np.all(rho_s == rho_s[0]))
@@ -456,6 +459,9 @@ def analyse_run(run: xr.Dataset, n_layers: int = 5) -> xr.Dataset:
                                      "and surface"),
             "darcy_velocity": var(("time",), darcy, "m s-1",
                                   "superficial (Darcy) velocity averaged over the slices inside the bed"),
+            "interior_gradient": var(("time",), grad_in, "1",
+                                     "hydraulic gradient in the bed interior (one diameter off each end): "
+                                     "least-squares slope of the excess pressure"),
         },
         coords={
             "layer": ("layer", layers, {"units": "1", "long_name": "layer number (1 = top)"}),

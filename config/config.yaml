@@ -56,7 +56,8 @@ column:
     precision: float32
     # the paper's weighting B = phi (MISSION eq. 12): at tau 0.6 it gives the packed bed's
     # permeability within 1% of Kozeny-Carman at 8 cells/d (tests/coupling/test_permeability.py) and
-    # 1.55x here at 6 cells/d; Noble-Torczynski leaks through the partially saturated shells of a
+    # 1.38x in this bed's interior at 6 cells/d (1.54x with the whole bed's gradient, loose ends
+    # included; report.md); Noble-Torczynski leaks through the partially saturated shells of a
     # packed bed (about 2x Kozeny-Carman at 8 cells/d, 3.0x here). The force balances (i_c, layer
     # stresses) are the same with both; the Darcy velocity and how fast the lifted bed expands are not
     psm_weighting: paper

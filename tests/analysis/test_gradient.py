@@ -3,7 +3,14 @@
 import numpy as np
 import pytest
 
-from analysis.gradient import darcy_velocity, interpolate_profile, measured_gradient
+from analysis.gradient import (
+    MIN_INTERIOR_SLICES,
+    darcy_velocity,
+    interior_gradient,
+    interpolate_profile,
+    measured_gradient,
+    permeability,
+)
 
 RHO_F, G = 998.2, 9.81
 
@@ -49,3 +56,38 @@ def test_darcy_velocity_averages_slices_inside_the_bed():
     assert darcy_velocity(z, q, 0.0, 0.1)[0] == pytest.approx(2e-3, rel=1e-15)
     with pytest.raises(ValueError, match="no fluid slice"):
         darcy_velocity(z, q, 0.0, 0.001)
+
+
+def test_interior_gradient_is_the_bulk_slope_when_the_loose_ends_carry_less_head():
+    """A bed whose end zones (one diameter each) carry half the bulk gradient: the interior slope is the
+    bulk one exactly (a least-squares line through a linear profile), the manometers across the whole
+    bed read less, by the share of height the ends take: i_bed = i (L - d) / L."""
+    dx, d = 0.001, 0.01
+    z = (np.arange(120) + 0.5) * dx
+    z_b, z_t, i = 0.003, 0.063, 0.8
+    lo, hi = z_b + d, z_t - d
+    # head loss per height: i in the interior, i / 2 in the ends (continuous, piecewise linear p)
+    slope = np.where((z > lo) & (z < hi), i, 0.5 * i) * ((z > z_b) & (z < z_t))
+    p = RHO_F * G * (np.cumsum(slope[::-1])[::-1] * dx)
+    got = interior_gradient(z, p[None, :], [lo + dx], [hi - dx], RHO_F, G)[0]
+    assert got == pytest.approx(i, rel=1e-9)
+    bed = measured_gradient(z, p, z_b, z_t, RHO_F, G)[0]
+    expected = i * ((z_t - z_b) - d) / (z_t - z_b)
+    assert bed == pytest.approx(expected, rel=dx / d)
+
+
+def test_interior_gradient_falls_back_to_the_manometers_on_a_thin_interior():
+    z = (np.arange(40) + 0.5) * 0.002
+    p = 50.0 - 0.3 * RHO_F * G * z + 4.0 * np.sin(z / 0.01)
+    lo, hi = 0.031, 0.031 + (MIN_INTERIOR_SLICES - 1) * 0.002 - 1e-9  # 2 slice centres inside
+    got = interior_gradient(z, p, lo, hi, RHO_F, G)[0]
+    assert got == measured_gradient(z, p, lo, hi, RHO_F, G)[0]
+
+
+def test_permeability_is_darcys_law_and_refuses_no_flow():
+    """k = nu q / (g i): a bed of k = 1e-9 m2 under i = 0.5 with nu = 1e-6 m2/s carries
+    q = k g i / nu = 4.905e-3 m/s."""
+    q = 1e-9 * G * 0.5 / 1e-6
+    assert permeability(q, 0.5, 1e-6, G) == pytest.approx(1e-9, rel=1e-12)
+    with pytest.raises(ValueError, match="drives no flow"):
+        permeability([q, q], [0.5, 0.0], 1e-6, G)
