@@ -104,15 +104,16 @@ MIN_INTERIOR_SLICES = 3  # fewest slice centres the interior slope is fitted thr
 
 
 def interior_gradient(
-    z_slice: np.ndarray, pressure: np.ndarray, z_lo, z_hi, fluid_density: float, gravity: float
+    z_slice: np.ndarray, pressure: np.ndarray, z_lo, z_hi, fluid_density: float, gravity: float, fallback
 ) -> np.ndarray:
     """Hydraulic gradient in the bed interior: ``-(dp/dz) / (rho_f g)``, the least-squares slope of the
     excess pressure over the slices with centres in ``[z_lo, z_hi]``, per time (module docstring).
 
     ``pressure (T, S)`` [Pa] on ``z_slice (S,)`` [m]; ``z_lo``, ``z_hi`` (T,) [m]. A time whose interval
     holds fewer than ``MIN_INTERIOR_SLICES`` slice centres (a bed only ~2 diameters deep, or one that
-    boiled apart) gets the manometer gradient across ``[z_lo, z_hi]`` (:func:`measured_gradient`)
-    instead, so the value is always defined. Returns ``(T,)`` [1].
+    boiled apart, where ``z_hi`` may even lie below ``z_lo``) takes ``fallback`` (T,) instead -- the
+    caller's manometer gradient across the whole bed (:func:`measured_gradient`) -- so the value is
+    always defined. Returns ``(T,)`` [1].
     """
     z_slice = _check_slices(z_slice)
     pressure = np.atleast_2d(np.asarray(pressure, dtype=float))
@@ -122,6 +123,7 @@ def interior_gradient(
         raise ValueError(
             f"fluid_density ({fluid_density}) and gravity ({gravity}) must be positive for a gradient"
         )
+    fallback = np.broadcast_to(np.asarray(fallback, dtype=float), (pressure.shape[0],))
     out = np.empty(pressure.shape[0])
     for t in range(pressure.shape[0]):
         inside = (z_slice >= z_lo[t]) & (z_slice <= z_hi[t])
@@ -129,8 +131,7 @@ def interior_gradient(
             slope = np.polyfit(z_slice[inside], pressure[t, inside], 1)[0]
             out[t] = -slope / (fluid_density * gravity) + 0.0
         else:
-            out[t] = measured_gradient(z_slice, pressure[t:t + 1], z_lo[t], z_hi[t], fluid_density,
-                                       gravity)[0]
+            out[t] = fallback[t]
     return out
 
 

@@ -396,7 +396,7 @@ def analyse_run(run: xr.Dataset, n_layers: int = 5) -> xr.Dataset:
     darcy = darcy_velocity(z_slice, run["superficial_velocity"].values, bed["z_bottom"], bed["z_top"])
     d_mean = 2.0 * float(radius.mean())  # the interior: the slab of the bulk porosity (analysis/bed.py)
     grad_in = interior_gradient(z_slice, pressure, bed["z_bottom"] + d_mean, bed["z_top"] - d_mean, rho_f,
-                                gravity)
+                                gravity, fallback=grad)
 
     sigma += 0.0  # no negative zeros in the file
     uniform = bool(np.all(rho_s == rho_s[0]))
@@ -461,7 +461,8 @@ def analyse_run(run: xr.Dataset, n_layers: int = 5) -> xr.Dataset:
                                   "superficial (Darcy) velocity averaged over the slices inside the bed"),
             "interior_gradient": var(("time",), grad_in, "1",
                                      "hydraulic gradient in the bed interior (one diameter off each end): "
-                                     "least-squares slope of the excess pressure"),
+                                     "least-squares slope of the excess pressure (across the whole bed "
+                                     "where the interior holds fewer than 3 slices)"),
         },
         coords={
             "layer": ("layer", layers, {"units": "1", "long_name": "layer number (1 = top)"}),

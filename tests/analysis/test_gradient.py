@@ -69,19 +69,23 @@ def test_interior_gradient_is_the_bulk_slope_when_the_loose_ends_carry_less_head
     # head loss per height: i in the interior, i / 2 in the ends (continuous, piecewise linear p)
     slope = np.where((z > lo) & (z < hi), i, 0.5 * i) * ((z > z_b) & (z < z_t))
     p = RHO_F * G * (np.cumsum(slope[::-1])[::-1] * dx)
-    got = interior_gradient(z, p[None, :], [lo + dx], [hi - dx], RHO_F, G)[0]
+    got = interior_gradient(z, p[None, :], [lo + dx], [hi - dx], RHO_F, G, fallback=[-1.0])[0]
     assert got == pytest.approx(i, rel=1e-9)
     bed = measured_gradient(z, p, z_b, z_t, RHO_F, G)[0]
     expected = i * ((z_t - z_b) - d) / (z_t - z_b)
     assert bed == pytest.approx(expected, rel=dx / d)
 
 
-def test_interior_gradient_falls_back_to_the_manometers_on_a_thin_interior():
+def test_interior_gradient_falls_back_on_a_thin_or_empty_interior():
+    """Fewer than MIN_INTERIOR_SLICES slice centres inside (a bed ~2 diameters deep), or an inverted
+    interval (a dispersed bed thinner than 2 d): the caller's fallback, never an error or a NaN."""
     z = (np.arange(40) + 0.5) * 0.002
-    p = 50.0 - 0.3 * RHO_F * G * z + 4.0 * np.sin(z / 0.01)
-    lo, hi = 0.031, 0.031 + (MIN_INTERIOR_SLICES - 1) * 0.002 - 1e-9  # 2 slice centres inside
-    got = interior_gradient(z, p, lo, hi, RHO_F, G)[0]
-    assert got == measured_gradient(z, p, lo, hi, RHO_F, G)[0]
+    p = np.stack([50.0 - 0.3 * RHO_F * G * z] * 3)
+    lo = np.array([0.031, 0.05, 0.02])
+    hi = np.array([0.031 + (MIN_INTERIOR_SLICES - 1) * 0.002 - 1e-9, 0.04, 0.07])  # 2, 0, 25 centres
+    got = interior_gradient(z, p, lo, hi, RHO_F, G, fallback=[0.11, 0.22, 0.33])
+    assert got[:2].tolist() == [0.11, 0.22]
+    assert got[2] == pytest.approx(0.3, rel=1e-12)
 
 
 def test_permeability_is_darcys_law_and_refuses_no_flow():
