@@ -36,6 +36,8 @@ GRADIENT = dict(zip(IDS, SWEEP.gradients))
 # the resolved pieces of the config each rule depends on: rewritten only when their content changes
 for _name, _part in resolved_parts(SWEEP).items():
     write_if_changed(f"{OUT}/config/{_name}.yaml", dump_yaml(_part))
+# the whole resolved sweep config, for the provenance of sweep.nc
+write_if_changed(f"{OUT}/config/sweep.yaml", dump_yaml(SWEEP.model_dump(mode="json")))
 
 
 report: "report/workflow.rst"
@@ -167,7 +169,8 @@ rule stress:
 rule collect:
     """All gradients into one dataset: results/sweep.nc."""
     input:
-        expand(f"{OUT}/runs/{{gid}}/stress.nc", gid=IDS),
+        stress=expand(f"{OUT}/runs/{{gid}}/stress.nc", gid=IDS),
+        sweep_config=f"{OUT}/config/sweep.yaml",
     output:
         f"{OUT}/sweep.nc",
     log:
@@ -177,8 +180,8 @@ rule collect:
         profile=(f"--profile-time {SWEEP.analysis.profile_time_s}" if SWEEP.analysis.profile_time_s
                  else ""),
     shell:
-        "python -m analysis.collect --gradients {params.gradients} --inputs {input} --out {output} "
-        "{params.profile} > {log} 2>&1"
+        "python -m analysis.collect --gradients {params.gradients} --inputs {input.stress} --out {output} "
+        "--sweep-config {input.sweep_config} {params.profile} > {log} 2>&1"
 
 
 rule plots:

@@ -177,10 +177,12 @@ def collect(gradients: list[float], datasets: list[xr.Dataset], names: list[str]
 
 
 def write_sweep(gradients: list[float], inputs: list[str | os.PathLike], out_path: str | os.PathLike,
-                profile_time: float | None = None) -> Path:
+                profile_time: float | None = None, sweep_config: str | os.PathLike | None = None) -> Path:
     """Collect ``inputs`` into ``out_path``. ``profile_time`` [s] (the sweep's
     ``analysis.profile_time_s``): stored as the attribute ``profile_time_s``, the default time of the
-    plots and of :mod:`analysis.floors`; it must be one of the output times."""
+    plots and of :mod:`analysis.floors`; it must be one of the output times. ``sweep_config``: the
+    resolved sweep config (YAML, the Snakefile's ``config/sweep.yaml``), stored whole in the
+    provenance attribute ``config_json`` (and so in ``config_sha256``)."""
     from analysis.plots import select_time
     from solver.io.netcdf import write_netcdf_atomic
 
@@ -210,6 +212,13 @@ def write_sweep(gradients: list[float], inputs: list[str | os.PathLike], out_pat
         "gradients": [float(x) for x in sweep["gradient"].values],
         "run_config_sha256": sweep.attrs["run_config_sha256"].split(),
     }
+    if sweep_config is not None:
+        import yaml
+
+        try:
+            config["sweep"] = yaml.safe_load(Path(sweep_config).read_text())
+        except (OSError, yaml.YAMLError) as exc:
+            raise ValueError(f"--sweep-config {str(sweep_config)!r} cannot be read as YAML ({exc})") from None
     return write_netcdf_atomic(sweep, out_path, config=config)
 
 
@@ -221,9 +230,11 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--out", required=True, help="sweep netCDF to write (e.g. results/sweep.nc)")
     parser.add_argument("--profile-time", type=float, default=None,
                         help="output time [s] the plots and floors use by default (attribute profile_time_s)")
+    parser.add_argument("--sweep-config", default=None,
+                        help="the resolved sweep config (YAML) to store in the provenance attributes")
     args = parser.parse_args(argv)
     try:
-        path = write_sweep(args.gradients, args.inputs, args.out, args.profile_time)
+        path = write_sweep(args.gradients, args.inputs, args.out, args.profile_time, args.sweep_config)
     except (OSError, ValueError) as exc:  # a usage error: one line naming the cause, no traceback
         parser.error(str(exc))
     with xr.open_dataset(path, decode_times=False) as ds:

@@ -189,7 +189,10 @@ def main(argv: list[str] | None = None) -> int:
                         help="output time [s] (default: the sweep's profile_time_s, else the last output)")
     args = parser.parse_args(argv)
     ds = load_sweep(parser, args.sweep, attrs=("critical_gradient_theory",))
-    rows = evaluate(ds, default_time(ds) if args.time is None else args.time)
+    try:
+        rows = evaluate(ds, default_time(ds) if args.time is None else args.time)
+    except ValueError as exc:  # a --time off the record: the message names the record and the fix
+        parser.error(str(exc))
     print("\n".join(summary_lines(rows, float(ds.attrs["critical_gradient_theory"]))))
     failed = [r for r in rows if not r.ok]
     print("all floors met" if not failed else f"{len(failed)} gradient(s) miss a floor", file=sys.stderr)

@@ -394,8 +394,38 @@ Scene.model_rebuild()
 
 
 # ---------------------------------------------------------------------------------------------- io
+# the fix for pydantic's generic errors, by error type (ctx: pydantic's context of the error)
+_FIXES = {
+    "greater_than": lambda c: f"use a value > {c['gt']}",
+    "greater_than_equal": lambda c: f"use a value >= {c['ge']}",
+    "less_than": lambda c: f"use a value < {c['lt']}",
+    "less_than_equal": lambda c: f"use a value <= {c['le']}",
+    "float_parsing": lambda c: "give a number (e.g. 0.5)",
+    "float_type": lambda c: "give a number (e.g. 0.5)",
+    "int_parsing": lambda c: "give a whole number (e.g. 3)",
+    "int_type": lambda c: "give a whole number (e.g. 3)",
+    "int_from_float": lambda c: "give a whole number (e.g. 3)",
+    "finite_number": lambda c: "give a finite number",
+    "bool_parsing": lambda c: "give true or false",
+    "bool_type": lambda c: "give true or false",
+    "list_type": lambda c: "give a list, e.g. [a, b]",
+    "too_short": lambda c: f"give at least {c['min_length']} item(s)",
+    "too_long": lambda c: f"give at most {c['max_length']} item(s)",
+    "string_type": lambda c: "give a text value",
+}
+
+
+def _fix(e: dict) -> str:
+    make = _FIXES.get(e["type"])
+    try:
+        return f"; {make(e.get('ctx', {}))}" if make is not None else ""
+    except KeyError:  # a context pydantic did not give
+        return ""
+
+
 def format_validation_error(err: ValidationError, source: str = "") -> list[str]:
-    """One readable line per problem: where (dotted field path), the value, what is wrong."""
+    """One readable line per problem: where (dotted field path), the value, what is wrong and, for
+    pydantic's generic errors (a range, a type), the fix."""
     lines = []
     for e in err.errors(include_url=False):
         loc = ".".join(str(p) for p in e["loc"] if not str(p).startswith("function-after"))
@@ -403,7 +433,11 @@ def format_validation_error(err: ValidationError, source: str = "") -> list[str]
         loc = loc or "(top level)"
         value = e.get("input")
         msg = e["msg"].removeprefix("Value error, ")
-        if e["type"] == "missing":
+        if e["type"] == "missing" and e["loc"] and isinstance(e["loc"][-1], int):  # a short tuple
+            parent = ".".join(str(p) for p in e["loc"][:-1])
+            lines.append(f"{source}{parent}: too few values (item {e['loc'][-1]} is missing); give all "
+                         "of them")
+        elif e["type"] == "missing":
             lines.append(f"{source}{loc}: required field is missing; add it")
         elif e["type"] == "extra_forbidden":
             lines.append(f"{source}{loc}: unknown key (value {value!r}); remove it or fix its spelling")
@@ -413,7 +447,7 @@ def format_validation_error(err: ValidationError, source: str = "") -> list[str]
             shown = repr(value)
             if len(shown) > 80:
                 shown = shown[:77] + "..."
-            lines.append(f"{source}{loc} = {shown}: {msg}")
+            lines.append(f"{source}{loc} = {shown}: {msg}{_fix(e)}")
     return lines
 
 

@@ -162,7 +162,26 @@ class SweepConfig(Strict):
                 "column.lateral is periodic but packing.periodic_xy is false: the bed would have wall "
                 "gaps at periodic faces; set packing.periodic_xy: true"
             )
+        self._check_numerics(depth)
         return self
+
+    def _check_numerics(self, bed_height_m: float) -> None:
+        """The units module's limits (resolution, tau, Mach, drho/rho, DEM steps: solver/units.py) on the
+        seep scene of the largest gradient, now rather than after the warmup and the pack: the bed
+        height is the estimate at porosity ~0.4 (the real bed, a little looser, asks a little less of
+        drho/rho), and the scene rule checks the real one again."""
+        from solver.units import derive_numerics
+
+        i_max = self.largest_gradient()
+        try:
+            worst = _seep_scene(self, i_max, None, bed_height_m, self.column.numerics)
+            derive_numerics(worst)
+        except ConfigError as exc:
+            raise ValueError(
+                f"the seep scene for the largest gradient i = {i_max} (bed height estimated at "
+                f"{bed_height_m:.3g} m) breaks the numerics limits:\n"
+                + "\n".join(f"  {m}" for m in exc.messages)
+            ) from None
 
 
 def load_sweep(data: dict[str, Any], source: str = "") -> SweepConfig:
@@ -262,7 +281,9 @@ def _seep_scene(cfg: SweepConfig, gradient: float, packing_file, bed_height_m: f
         },
         "fluid": col.fluid.model_dump(),
         "gravity_m_s2": list(cfg.packing.gravity_m_s2),
-        "particles": {"packing_file": str(packing_file)},
+        # no packing file yet (the config check before the pack): the packing config itself
+        "particles": ({"packing_file": str(packing_file)} if packing_file is not None
+                      else {"pack": cfg.packing.model_dump(mode="json")}),
         "contact": col.contact.model_dump(),
         "numerics": nm.model_dump(),
         "run": {"duration_s": col.duration_s, "output_interval_s": col.output_interval_s},
@@ -282,6 +303,9 @@ def write_if_changed(path: str | Path, text: str) -> Path:
     fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
     with os.fdopen(fd, "w") as fh:
         fh.write(text)
+    umask = os.umask(0)
+    os.umask(umask)
+    os.chmod(tmp, 0o666 & ~umask)  # mkstemp makes 0600; the resolved configs are for collaborators too
     os.replace(tmp, path)
     return path
 

@@ -212,3 +212,29 @@ def test_run_warnings_reach_the_sweep_by_gradient(sc_run_factory, write_run, tmp
     # and the report says so
     assert plots_mod.main([str(sweep), "--outdir", str(tmp_path / "plots"), "--time", "1.0"]) == 0
     assert f"## Run warnings\n\n- i = 1.1: {MSG}\n" in (tmp_path / "plots" / "report.md").read_text()
+
+
+def test_the_resolved_sweep_config_is_in_the_provenance(sc_run_factory, write_run, tmp_path):
+    """``--sweep-config`` (the Snakefile's config/sweep.yaml): stored whole in ``config_json``, so the
+    sweep file carries the resolved config and its hash (``config_sha256``) like every run file."""
+    import json
+
+    import yaml
+
+    paths = []
+    for gi in (0.2, 0.4):
+        run = sc_run_factory(n=10, load=np.full(3, 1.0 - gi / I_C_SC), gradient=np.full(3, gi),
+                             darcy=np.full(3, 1e-3 * gi))
+        out = tmp_path / f"stress_{gi}.nc"
+        stress_main([str(write_run(run, name=f"run_{gi}.nc", config={"gradient": gi})), "--out", str(out)])
+        paths.append(out)
+    resolved = {"study": "sand_boiling", "gradients": [0.2, 0.4], "threads": {"pack": 2, "seep": 1}}
+    cfg = tmp_path / "sweep.yaml"
+    cfg.write_text(yaml.safe_dump(resolved))
+    sweep = collect_mod.write_sweep([0.2, 0.4], paths, tmp_path / "sweep.nc", sweep_config=cfg)
+    with xr.open_dataset(sweep, decode_times=False) as ds:
+        assert json.loads(ds.attrs["config_json"])["sweep"] == resolved
+        assert len(ds.attrs["config_sha256"]) == 64
+    with pytest.raises(ValueError, match="cannot be read as YAML"):
+        cfg.write_text("a: [1, 2")
+        collect_mod.write_sweep([0.2, 0.4], paths, tmp_path / "sweep2.nc", sweep_config=cfg)

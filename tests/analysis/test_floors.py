@@ -106,6 +106,16 @@ def test_cli_exit_status(tmp_path, capsys):
     assert "FLOOR NOT MET" in out and "sigma'/Terzaghi(specimen)" in out
 
 
+def test_cli_refuses_a_time_off_the_record_without_a_traceback(tmp_path, capsys):
+    good = tmp_path / "good.nc"
+    make_sweep().to_netcdf(good)
+    with pytest.raises(SystemExit) as exit_:
+        main([str(good), "--time", "5"])
+    assert exit_.value.code == 2
+    err = capsys.readouterr().err
+    assert "--time 5.0 s is not on the record" in err and "pick a time inside it" in err
+
+
 def test_cli_names_a_missing_or_foreign_file(tmp_path, capsys):
     """Bad input: a clear usage error (exit 2) naming the file and the fix, never a traceback."""
     with pytest.raises(SystemExit) as exc:

@@ -55,6 +55,21 @@ def test_every_problem_reported_at_once():
     assert "run: required field is missing" in text
 
 
+def test_range_and_type_errors_name_the_fix():
+    """pydantic's generic errors get the fix appended: the bound to respect, the kind of value to give;
+    a tuple given too few values says so instead of 'item 2: required field is missing'."""
+    d = base()
+    d["fluid"]["density_kg_m3"] = -1.0
+    d["run"]["duration_s"] = "long"
+    d["domain"]["size_m"] = d["domain"]["size_m"][:2]
+    with pytest.raises(ConfigError) as e:
+        validate(Scene, d)
+    text = "\n".join(e.value.messages)
+    assert "fluid.density_kg_m3 = -1.0: Input should be greater than 0; use a value > 0" in text
+    assert "run.duration_s = 'long'" in text and "give a number (e.g. 0.5)" in text
+    assert "domain.size_m: too few values (item 2 is missing); give all of them" in text
+
+
 def test_periodic_face_needs_periodic_partner():
     d = base()
     d["domain"]["faces"]["x_max"] = {"kind": "wall"}

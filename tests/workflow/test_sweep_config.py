@@ -72,6 +72,20 @@ def test_invalid_sweep_config_stops_parse_with_clear_error(tmp_path):
     assert "Traceback" not in err
 
 
+@pytest.mark.parametrize("key, value, message", [
+    ("cells_per_diameter", 4, "below the minimum 6; set numerics.cells_per_diameter >= 6"),
+    ("tau_target", 0.505, "is below tau_min = 0.51 for TRT"),
+])
+def test_numerics_limits_are_checked_when_the_config_is_read(key, value, message):
+    """The units module's limits on the largest gradient's scene refuse the config when it is read
+    (the Snakefile's parse), not after the warmup and the pack: no packing file is needed."""
+    cfg = default_cfg()
+    cfg["column"]["numerics"][key] = value
+    with pytest.raises(ConfigError, match="largest gradient") as err:
+        load_sweep(cfg, source="config: ")
+    assert message in str(err.value)
+
+
 def test_duplicate_run_ids_refused():
     cfg = default_cfg()
     cfg["gradients"] = [0.95, 0.9501]
@@ -177,3 +191,21 @@ def test_lint_reports_only_the_conda_note_the_readme_explains(snakefile):
     lints = {line.strip() for line in out.splitlines() if line.strip().startswith("* ")}
     assert lints <= {"* Specify a conda environment or container for each rule.:"}, lints
     assert "conda environment or container" in (ROOT / "README.md").read_text()
+
+
+def test_write_if_changed_keeps_the_mtime_of_an_unchanged_file_and_writes_readable_files(tmp_path):
+    """The resolved configs are rewritten only when their text changes (Snakemake's mtime triggers fire
+    on real changes only), and with the usual permissions (not mkstemp's 0600)."""
+    import os
+
+    from solver.sweep import write_if_changed
+
+    p = write_if_changed(tmp_path / "c" / "column.yaml", "a: 1\n")
+    os.utime(p, (1_000_000, 1_000_000))
+    write_if_changed(p, "a: 1\n")
+    assert p.stat().st_mtime == 1_000_000
+    write_if_changed(p, "a: 2\n")
+    assert p.read_text() == "a: 2\n" and p.stat().st_mtime > 1_000_000
+    umask = os.umask(0)
+    os.umask(umask)
+    assert p.stat().st_mode & 0o777 == 0o666 & ~umask
