@@ -57,6 +57,18 @@ def interpolate_profile(z_slice: np.ndarray, values: np.ndarray, zq: float) -> f
     return float((1.0 - w) * values[k] + w * values[k + 1])
 
 
+def _profile_args(pressure, z_lo, z_hi, fluid_density: float, gravity: float):
+    """(T, S) pressure and the (T,) heights of a gradient, with positive density and gravity checked."""
+    pressure = np.atleast_2d(np.asarray(pressure, dtype=float))
+    z_lo = np.broadcast_to(np.asarray(z_lo, dtype=float), (pressure.shape[0],))
+    z_hi = np.broadcast_to(np.asarray(z_hi, dtype=float), (pressure.shape[0],))
+    if fluid_density <= 0 or gravity <= 0:
+        raise ValueError(
+            f"fluid_density ({fluid_density}) and gravity ({gravity}) must be positive for a gradient"
+        )
+    return pressure, z_lo, z_hi
+
+
 def measured_gradient(
     z_slice: np.ndarray, pressure: np.ndarray, z_bottom, z_top, fluid_density: float, gravity: float
 ) -> np.ndarray:
@@ -65,13 +77,7 @@ def measured_gradient(
     ``pressure (T, S)`` excess pressure [Pa] on ``z_slice (S,)`` [m]; ``z_bottom``, ``z_top`` (T,) [m];
     ``fluid_density`` [kg m-3]; ``gravity`` = |g| [m s-2]. Returns ``(T,)`` [1].
     """
-    pressure = np.atleast_2d(np.asarray(pressure, dtype=float))
-    z_bottom = np.broadcast_to(np.asarray(z_bottom, dtype=float), (pressure.shape[0],))
-    z_top = np.broadcast_to(np.asarray(z_top, dtype=float), (pressure.shape[0],))
-    if fluid_density <= 0 or gravity <= 0:
-        raise ValueError(
-            f"fluid_density ({fluid_density}) and gravity ({gravity}) must be positive for a gradient"
-        )
+    pressure, z_bottom, z_top = _profile_args(pressure, z_bottom, z_top, fluid_density, gravity)
     out = np.empty(pressure.shape[0])
     for t in range(pressure.shape[0]):
         if z_top[t] <= z_bottom[t]:
@@ -116,13 +122,7 @@ def interior_gradient(
     always defined. Returns ``(T,)`` [1].
     """
     z_slice = _check_slices(z_slice)
-    pressure = np.atleast_2d(np.asarray(pressure, dtype=float))
-    z_lo = np.broadcast_to(np.asarray(z_lo, dtype=float), (pressure.shape[0],))
-    z_hi = np.broadcast_to(np.asarray(z_hi, dtype=float), (pressure.shape[0],))
-    if fluid_density <= 0 or gravity <= 0:
-        raise ValueError(
-            f"fluid_density ({fluid_density}) and gravity ({gravity}) must be positive for a gradient"
-        )
+    pressure, z_lo, z_hi = _profile_args(pressure, z_lo, z_hi, fluid_density, gravity)
     fallback = np.broadcast_to(np.asarray(fallback, dtype=float), (pressure.shape[0],))
     out = np.empty(pressure.shape[0])
     for t in range(pressure.shape[0]):
