@@ -167,9 +167,9 @@ class SweepConfig(Strict):
 
     def _check_numerics(self, bed_height_m: float) -> None:
         """The units module's limits (resolution, tau, Mach, drho/rho, DEM steps: solver/units.py) on the
-        seep scene of the largest gradient, now rather than after the warmup and the pack: the bed
-        height is the estimate at porosity ~0.4 (the real bed, a little looser, asks a little less of
-        drho/rho), and the scene rule checks the real one again."""
+        seep scene of the largest gradient, now rather than after the warmup and the pack. The bed
+        height is the estimate at porosity 0.4; the real bed, a little looser and so taller, carries a
+        larger head and asks a little more of drho/rho, so the scene rule checks the real one again."""
         from solver.units import derive_numerics
 
         i_max = self.largest_gradient()
