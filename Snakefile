@@ -84,6 +84,9 @@ rule pack:
     """Gravity deposition of the bed (no fluid solve), once for every gradient."""
     input:
         config=f"{OUT}/config/packing.yaml",
+        # not ancient(): a re-warmed cache reruns the pack (seconds), but with ancient() Snakemake 9 skips
+        # the mtime check of the jobs below it (snakemake/snakemake#4166), and a changed column.yaml
+        # would leave stale scenes
         warm=rules.warmup.output,
     output:
         f"{OUT}/packing.nc",
