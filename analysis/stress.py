@@ -490,7 +490,7 @@ def analyse_run(run: xr.Dataset, n_layers: int = 5) -> xr.Dataset:
         box_lo=box_lo,
         box_hi=box_hi,
         periodic=np.array(periodic, dtype=np.int32),
-        mean_diameter=2.0 * float(radius.mean()),
+        mean_diameter=d_mean,
         run_config_sha256=str(run.attrs.get("config_sha256", "")),
         run_code_version=str(run.attrs.get("code_version", "")),
         run_config_json=str(run.attrs.get("config_json", "")),
