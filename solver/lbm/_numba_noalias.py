@@ -24,6 +24,13 @@ except (ImportError, AttributeError):  # pragma: no cover - depends on the Numba
 # contract: fused multiply-add; reassoc/nsz: free reordering of the straight-line sums. No nnan/ninf
 # (a NaN must stay visible). error_model "numpy": a division never raises, so 1/rho vectorises.
 FASTMATH = {"contract", "reassoc", "nsz", "arcp"}
-ROW_OPTIONS = dict(cache=True, fastmath=FASTMATH, error_model="numpy", nogil=True)
+# Kernels called only from other Numba functions, never from Python: no CPython wrapper. Numba builds
+# one per compiled function (it unboxes every argument from a Python object), and for kernels of 20-45
+# array arguments it is a large part of each LLVM module to optimise and code-generate. Cold compile of
+# every LBM kernel, both stencils and precisions: 70.8 -> 62.6 s (-12 %; medians of 3 alternating
+# fresh-cache runs, session 15, the VM in a slow phase). The entry points (aa_step, aa_moments,
+# aa_check, aa_populations) keep theirs.
+CALLEE_OPTIONS = dict(cache=True, no_cpython_wrapper=True)
+ROW_OPTIONS = dict(CALLEE_OPTIONS, fastmath=FASTMATH, error_model="numpy", nogil=True)
 if NOALIAS:
     ROW_OPTIONS["noalias"] = True

@@ -39,7 +39,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from solver.lbm._numba_noalias import ROW_OPTIONS
+from solver.lbm._numba_noalias import CALLEE_OPTIONS, ROW_OPTIONS
 
 PRM = ("omega_p", "omega_m", "Fx", "Fy", "Fz", "g_p", "g_m", "zero", "one", "half", "three", "p4_5", "p1_5",
        "nine", "two", "six")
@@ -55,7 +55,7 @@ def make_prm(tau, omega_m, body_force, dtype) -> np.ndarray:
     return np.array([vals[k] for k in PRM], dtype=dtype)
 
 
-@njit(cache=True)
+@njit(**CALLEE_OPTIONS)
 def _link_kind(xn, yn, zn, nx, ny, nz, face_kind):
     """(kind, face) of a link to target (xn, yn, zn); see faces.link_kind (0 = inside/periodic).
     For walls ``face`` is a bit mask of all crossed wall faces (their velocities are summed)."""
@@ -86,7 +86,7 @@ def _link_kind(xn, yn, zn, nx, ny, nz, face_kind):
     return kind, face
 
 
-@njit(cache=True)
+@njit(**CALLEE_OPTIONS)
 def _gather_row(f, x, y, parity, ci, opp, face_kind, buf):
     """Pre-collision populations of row (x, y) into buf (Q, nz). (No array views in the hot loops:
     a view costs an atomic reference count on f, shared by all threads.)"""
@@ -133,7 +133,7 @@ def _gather_row(f, x, y, parity, ci, opp, face_kind, buf):
                 buf[a, z] = f[ao, xs, ys, zs]
 
 
-@njit(cache=True)
+@njit(**CALLEE_OPTIONS)
 def _scatter_row(f, x, y, parity, ci, opp, face_kind, out):
     """Write post-collision row (Q, nz) to its AA destinations (see module docstring)."""
     Q, nx, ny, nz = f.shape
@@ -267,7 +267,7 @@ def _collide_row(buf, out, c, w, prm, rho, ux, uy, uz, usq, uF):
             oj[z] = np_ - nm
 
 
-@njit(cache=True)
+@njit(**CALLEE_OPTIONS)
 def _psm_row(buf, out, sidx, x, ys, zs, bw, sx_, sy_, sz_, ex_, ey_, ez_, nt, c, w, opp, prm, rho, ux, uy,
              uz, usq):
     """PSM blend (MISSION eq. 12, psm.py) on the solid cells of a row, from the plane buffers of the
@@ -408,7 +408,7 @@ def _reflect_cells(buf, out, a, abar, z0, z1, kind, fc, c, w, face_val, prm, rho
             o[z] = -o[z] + two_w_rho * sw + corr * (half * (bi[z] + bj[z]) - wa * r * s)
 
 
-@njit(cache=True)
+@njit(**CALLEE_OPTIONS)
 def _reflect(buf, out, x, y, shape, ci, c, w, opp, face_kind, face_val, prm, rho, ux, uy, uz, usq):
     """Apply the wall / pressure rule (faces.py) to the row's populations whose link leaves the box."""
     Q, nz = out.shape
@@ -500,7 +500,7 @@ def _scatter_line(f, x, ys, z, parity, ci, opp, face_kind, out):
             f[a, xd, yy, zd] = out[a, j]
 
 
-@njit(cache=True)
+@njit(**CALLEE_OPTIONS)
 def _reflect_line(buf, out, x, ys, z, shape, ci, c, w, opp, face_kind, face_val, prm, rho, ux, uy, uz, usq):
     """Wall / pressure rule (faces.py) on the whole line for each population whose link leaves the
     box through the z face (the same for every cell of the line, see _gather_line)."""
@@ -519,7 +519,7 @@ def _reflect_line(buf, out, x, ys, z, shape, ci, c, w, opp, face_kind, face_val,
                            usq, pofd)
 
 
-@njit(cache=True)
+@njit(**CALLEE_OPTIONS)
 def general_row(f, x, y, parity, ci, c, w, opp, prm, face_kind, face_val, has_solid, solid_index, bw, sx, sy,
                 sz, ex, ey, ez, nt, zs, buf, out, rho, ux, uy, uz, usq, uF):
     """One AA step of the whole row (x, y), any faces: row buffers of the width of the row."""
@@ -535,7 +535,7 @@ def general_row(f, x, y, parity, ci, c, w, opp, prm, face_kind, face_val, has_so
     _scatter_row(f, x, y, parity, ci, opp, face_kind, out)
 
 
-@njit(cache=True)
+@njit(**CALLEE_OPTIONS)
 def general_line(f, x, ys, z, zs, parity, ci, c, w, opp, prm, face_kind, face_val, has_solid, solid_index,
                  bw, sx, sy, sz, ex, ey, ez, nt, buf, out, rho, ux, uy, uz, usq, uF):
     """One AA step of the cells (x, ys[j], z): the end z = 0 or nz - 1 of the plane's bulk rows ys at a
@@ -556,7 +556,7 @@ def general_line(f, x, ys, z, zs, parity, ci, c, w, opp, prm, face_kind, face_va
     _scatter_line(f, x, ys, z, parity, ci, opp, face_kind, out)
 
 
-@njit(cache=True)
+@njit(**CALLEE_OPTIONS)
 def bulk_row(x, y, nx, ny, nz, face_kind):
     """True if row (x, y) has no link through a non-periodic x or y face and z has a bulk (nz > 2)."""
     if nz <= 2:

@@ -38,6 +38,12 @@ def test_loop_bodies_have_no_carried_values(vs):
     assert checked == 2  # row_aa, plane_mix (each both AA parities)
 
 
+def _python_callable(options: dict) -> dict:
+    """The kernels' Numba options for a fresh copy called from the test: uncached, with a CPython
+    wrapper (the package's copies are called from Numba only)."""
+    return {k: v for k, v in options.items() if k not in ("cache", "no_cpython_wrapper")}
+
+
 def _compiled(vs, name, dtype):
     """A fresh (uncached, so inspectable) compilation of one generated row kernel."""
     src = codegen.generate(vs)
@@ -46,7 +52,7 @@ def _compiled(vs, name, dtype):
     fn.decorator_list = []
     ns = {"np": np}
     exec(compile(ast.Module(body=[fn], type_ignores=[]), "<generated>", "exec"), ns)
-    opts = {k: v for k, v in ROW_OPTIONS.items() if k != "cache"}
+    opts = _python_callable(ROW_OPTIONS)
     kern = njit(**opts)(ns[name])
     g = [np.ones((3, 3, 16), dtype) / vs.Q for _ in range(vs.Q)]
     prm = codegen.make_prm(vs, 1.6, 1.6, (0, 0, 0), dtype)
@@ -74,7 +80,7 @@ def test_psm_loop_vectorises():
     fn.decorator_list = []
     ns = {"np": np}
     exec(compile(ast.Module(body=[fn], type_ignores=[]), "<generated>", "exec"), ns)
-    kern = njit(**{k: v for k, v in ROW_OPTIONS.items() if k != "cache"})(ns["plane_mix"])
+    kern = njit(**_python_callable(ROW_OPTIONS))(ns["plane_mix"])
     g = [np.ones((3, 3, 16), np.float32) / 15 for _ in range(15)]
     row = [np.zeros(3 * 16, np.float32) for _ in range(7)]
     seg_ptr = np.array([0, 0, 2, 2])
