@@ -287,10 +287,48 @@ def _plane_mix(vs: VelocitySet) -> list[str]:
         L += _body(vs, psm, ind, True, bi="zb", stores=stores)
     return L
 
+# the general path's arguments after the buffers: the PSM blend's, the face rules'
+_PSM_ARGS = "bw, sx, sy, sz, ex, ey, ez, nt, c, w, opp, kprm"
+_FACE_ARGS = "ci, c, w, opp, face_kind, face_val, kprm"
+
+
+def _general_row(ind: str) -> list[str]:
+    """The general path (kernels.py) on row (x, y), any faces, row buffers of the row's width:
+    gather, moments, collision, PSM blend, face rules, scatter. Called from the generated driver, not
+    through a kernels.py function of its own: such a function's LLVM module links every helper and is
+    optimised and code-generated once more, only to be linked into ``aa_step`` again (measured)."""
+    return [f"{ind}_gather_row(f, x, y, parity, ci, opp, face_kind, buf)",
+            f"{ind}_moments_row(buf, c, kprm, rho, ux, uy, uz)",
+            f"{ind}_collide_row(buf, out, c, w, kprm, rho, ux, uy, uz, usq, uF)",
+            f"{ind}if has_solid:",
+            f"{ind}    for j in range(nz):",
+            f"{ind}        ys_row[j] = y",
+            f"{ind}    _psm_row(buf, out, solid_index, x, ys_row, zs_row, {_PSM_ARGS},",
+            f"{ind}             rho, ux, uy, uz, usq)",
+            f"{ind}_reflect(buf, out, x, y, (nx, ny, nz), {_FACE_ARGS}, rho, ux, uy, uz, usq)",
+            f"{ind}_scatter_row(f, x, y, parity, ci, opp, face_kind, out)"]
+
+
+def _general_line(ind: str) -> list[str]:
+    """The general path on the cells (x, ysb[j], ze): the end ze = 0 or nz - 1 of the plane's bulk rows
+    at a non-periodic z face, all of them in one line (link kinds looked up once per population, loops
+    along the line), buffers of exactly the line's length (the helpers loop over all of a buffer's
+    columns). See _general_row for why the calls are generated here."""
+    return [f"{ind}for j in range(nbulk):",
+            f"{ind}    zsl[j] = ze",
+            f"{ind}_gather_line(f, x, ysb, ze, parity, ci, opp, face_kind, bufl)",
+            f"{ind}_moments_row(bufl, c, kprm, rhol, uxl, uyl, uzl)",
+            f"{ind}_collide_row(bufl, outl, c, w, kprm, rhol, uxl, uyl, uzl, usql, uFl)",
+            f"{ind}if has_solid:",
+            f"{ind}    _psm_row(bufl, outl, solid_index, x, ysb, zsl, {_PSM_ARGS},",
+            f"{ind}             rhol, uxl, uyl, uzl, usql)",
+            f"{ind}_reflect_line(bufl, outl, x, ysb, ze, (nx, ny, nz), {_FACE_ARGS},",
+            f"{ind}              rhol, uxl, uyl, uzl, usql)",
+            f"{ind}_scatter_line(f, x, ysb, ze, parity, ci, opp, face_kind, outl)"]
+
 
 def _driver(vs: VelocitySet) -> list[str]:
     g = ", ".join(f"g{a}" for a in range(vs.Q))
-    gen = "ci, c, w, opp, kprm, face_kind, face_val, has_solid, solid_index, bw, sx, sy, sz, ex, ey, ez, nt"
     psm = "solid_index, bw, sx, sy, sz, ex, ey, ez, ntf"
 
     def pick(ind, z0, z1, zmo, zpo, y0="ylo", y1="y + 1"):
@@ -337,6 +375,7 @@ def _driver(vs: VelocitySet) -> list[str]:
         # the work buffers of a plane, allocated once per call and reused by each plane (every plane
         # writes what it reads of them)
         "    zs_row = np.arange(nz)",
+        "    ys_row = np.empty(nz, np.int64)  # a general row's y, per buffer column (the PSM blend)",
         "    z0w, z1w = np.int64(0), np.int64(nz - 1)",
         "    buf = np.empty((Q, nz), dt)",
         "    out = np.empty((Q, nz), dt)",
@@ -376,7 +415,7 @@ def _driver(vs: VelocitySet) -> list[str]:
         "        seg_ptr[0] = 0",
         "        for y in range(ny):",
         "            if not bulk_row(x, y, nx, ny, nz, face_kind):",
-        f"                general_row(f, x, y, parity, {gen}, zs_row, buf, out, rho, ux, uy, uz, usq, uF)",
+        *_general_row("                "),
         "                seg_ptr[y + 1] = nseg",
         "                continue",
         "            zlo, zhi = np.int64(1), np.int64(nz - 1)",
@@ -386,7 +425,7 @@ def _driver(vs: VelocitySet) -> list[str]:
         "                    zlo, zhi = np.int64(0), np.int64(nz)  # the even step touches no neighbour",
         "                else:",
         "                    wrap = True",
-        "            else:  # its z ends at the z faces go with the plane's z-end lines (general_line) below",
+        "            else:  # its z ends at the z faces: the plane's z-end lines (_general_line)",
         "                ys_bulk[nbulk] = y",
         "                nbulk += 1",
         "            if not has_solid and not forced:  # blocks of rows by the unforced row kernels",
@@ -443,8 +482,7 @@ def _driver(vs: VelocitySet) -> list[str]:
         "            for ze in (0, nz - 1):",
         "                if ze == nz - 1 and nz == 1:  # one cell deep: its only z end is done",
         "                    break",
-        f"                general_line(f, x, ysb, ze, zsl, parity, {gen}, bufl, outl, rhol, uxl, uyl, uzl,",
-        "                             usql, uFl)",
+        *_general_line("                "),
         "        if has_solid or forced:",
         "            y0 = np.int64(0)",
         f"            plane_mix({g}, x, y0, ny, seg_ptr, seg_lo, seg_hi, seg_psm, seg_zmo, seg_zpo, sp, kp,",
@@ -479,7 +517,9 @@ def generate(vs: VelocitySet) -> str:
          f"CALLEE_STAMP = {callee_stamp()!r}  # kernels.py + _numba_noalias.py (codegen.callee_stamp)", "",
          "import numpy as np", "from numba import njit", "",
          "from solver.lbm._numba_noalias import ROW_OPTIONS",
-         "from solver.lbm.kernels import bulk_row, general_line, general_row", "",
+         "from solver.lbm.kernels import (_collide_row, _gather_line, _gather_row, _moments_row,",
+         "                                _psm_row, _reflect, _reflect_line, _scatter_line, _scatter_row,",
+         "                                bulk_row)", "",
          f"Q = {vs.Q}", f"PRM = {prm_layout(vs)!r}",
          "CHUNK = 8  # PSM/plain segments are whole chunks of CHUNK cells (the vector width, measured)", ""]
     # a forced lattice without solid runs the plane kernels' plain (forced) body: separate forced row

@@ -30,8 +30,10 @@ its loop scalar. On the seepage column (30 x 30 x 59, pressure faces in z, 1 thr
 cost fell from 124-127 to 102-103 ns per end cell above the periodic step (two alternations).
 
 Since the generated kernels (codegen.py, ``_generated/``) took over the bulk, this module is the
-*general path*: ``general_row`` (rows on non-periodic x/y faces) and ``general_line`` (the z ends
-at non-periodic z faces) handle any link kind, and ``aa_moments`` / ``aa_populations`` read the state.
+*general path*: its helpers handle any link kind on a row on a non-periodic x/y face (``_gather_row``
+... ``_scatter_row``) and on the z ends of a plane's bulk rows at a non-periodic z face (``_gather_line``
+... ``_scatter_line``), called in sequence from the generated driver (codegen._general_row,
+codegen._general_line); ``aa_moments`` / ``aa_populations`` read the state.
 """
 
 from __future__ import annotations
@@ -517,43 +519,6 @@ def _reflect_line(buf, out, x, ys, z, shape, ci, c, w, opp, face_kind, face_val,
         if k != 0:
             _reflect_cells(buf, out, a, opp[a], j0, ys.shape[0], k, fc, c, w, face_val, prm, rho, ux, uy, uz,
                            usq, pofd)
-
-
-@njit(**CALLEE_OPTIONS)
-def general_row(f, x, y, parity, ci, c, w, opp, prm, face_kind, face_val, has_solid, solid_index, bw, sx, sy,
-                sz, ex, ey, ez, nt, zs, buf, out, rho, ux, uy, uz, usq, uF):
-    """One AA step of the whole row (x, y), any faces: row buffers of the width of the row."""
-    Q, nx, ny, nz = f.shape
-    _gather_row(f, x, y, parity, ci, opp, face_kind, buf)
-    _moments_row(buf, c, prm, rho, ux, uy, uz)
-    _collide_row(buf, out, c, w, prm, rho, ux, uy, uz, usq, uF)
-    if has_solid:
-        ys = np.full(nz, y, np.int64)
-        _psm_row(buf, out, solid_index, x, ys, zs, bw, sx, sy, sz, ex, ey, ez, nt, c, w, opp, prm, rho, ux,
-                 uy, uz, usq)
-    _reflect(buf, out, x, y, (nx, ny, nz), ci, c, w, opp, face_kind, face_val, prm, rho, ux, uy, uz, usq)
-    _scatter_row(f, x, y, parity, ci, opp, face_kind, out)
-
-
-@njit(**CALLEE_OPTIONS)
-def general_line(f, x, ys, z, zs, parity, ci, c, w, opp, prm, face_kind, face_val, has_solid, solid_index,
-                 bw, sx, sy, sz, ex, ey, ez, nt, buf, out, rho, ux, uy, uz, usq, uF):
-    """One AA step of the cells (x, ys[j], z): the end z = 0 or nz - 1 of the plane's bulk rows ys at a
-    non-periodic z face, all rows of the plane in one line (link kinds looked up once per population,
-    loops along the line); ``zs`` (len(ys)) is filled with z. Buffers of exactly len(ys) columns (the
-    row helpers loop over all of a buffer's columns)."""
-    Q, nx, ny, nz = f.shape
-    for j in range(ys.shape[0]):
-        zs[j] = z
-    _gather_line(f, x, ys, z, parity, ci, opp, face_kind, buf)
-    _moments_row(buf, c, prm, rho, ux, uy, uz)
-    _collide_row(buf, out, c, w, prm, rho, ux, uy, uz, usq, uF)
-    if has_solid:
-        _psm_row(buf, out, solid_index, x, ys, zs, bw, sx, sy, sz, ex, ey, ez, nt, c, w, opp, prm, rho, ux,
-                 uy, uz, usq)
-    _reflect_line(buf, out, x, ys, z, (nx, ny, nz), ci, c, w, opp, face_kind, face_val, prm, rho, ux, uy, uz,
-                  usq)
-    _scatter_line(f, x, ys, z, parity, ci, opp, face_kind, out)
 
 
 @njit(**CALLEE_OPTIONS)
