@@ -39,6 +39,7 @@ contain no float64 literal.
 
 from __future__ import annotations
 
+import re
 from pathlib import Path
 
 import numpy as np
@@ -274,18 +275,58 @@ def _plane_mix(vs: VelocitySet) -> list[str]:
     L += _row_indices("        ")
     L.append("        yoff = y * nz")
     L.append("        for sg in range(seg_ptr[y], seg_ptr[y + 1]):")
+    taken = set(re.findall(r"[A-Za-z_]\w*", "\n".join(L)))  # the arguments, constants, row indices
     for branch, psm in (("if seg_psm[sg]:", True), ("else:", False)):
         L.append(f"            {branch}")
-        L.append("                zmo = seg_zmo[sg]")
-        L.append("                zpo = seg_zpo[sg]")
-        L.append("                for z in range(seg_lo[sg], seg_hi[sg]):")
+        B = ["                zmo = seg_zmo[sg]",
+             "                zpo = seg_zpo[sg]",
+             "                for z in range(seg_lo[sg], seg_hi[sg]):"]
         ind = "                    "
-        L += _z_indices(ind)
+        B += _z_indices(ind)
         if psm:
-            L.append(f"{ind}zb = np.uintp(yoff + z)")
-        L += [ind + x for x in loads]
-        L += _body(vs, psm, ind, True, bi="zb", stores=stores)
+            B.append(f"{ind}zb = np.uintp(yoff + z)")
+        B += [ind + x for x in loads]
+        B += _body(vs, psm, ind, True, bi="zb", stores=stores)
+        L += _single_assignment(B, taken)
     return L
+
+
+_ASSIGN = re.compile(r"^(\s*)([A-Za-z_]\w*) = (.*)$")
+_FOR = re.compile(r"^(\s*)for ([A-Za-z_]\w*) in (.*)$")
+
+
+def _single_assignment(lines: list[str], taken: set[str]) -> list[str]:
+    """Rename the local names of straight-line generated code so that each is assigned once in the
+    function: a name assigned again (``P1 = P1 + b * S1``), or already assigned in another branch
+    (``taken``, updated), gets a fresh name from there on. The code computes the same; Numba's SSA
+    reconstruction then has nothing to do for these names (it took 1.0 s of plane_mix's cold
+    compile per stencil x precision with the two bodies sharing ~150 names, measured)."""
+    current: dict[str, str] = {}
+    word = re.compile(r"(?<![\w.])([A-Za-z_]\w*)\b")
+
+    def rename(text: str) -> str:
+        return word.sub(lambda m: current.get(m.group(1), m.group(1)), text)
+
+    def define(name: str) -> str:
+        new, k = name, 0
+        while new in taken:
+            k += 1
+            new = f"{name}_{k}"
+        taken.add(new)
+        current[name] = new
+        return new
+
+    out = []
+    for line in lines:
+        m = _ASSIGN.match(line) or _FOR.match(line)
+        if m is None:
+            out.append(rename(line))
+            continue
+        ind, name, rhs = m.groups()
+        rhs = rename(rhs)  # the right-hand side reads the names as they were before this line
+        lhs = define(name)
+        out.append(f"{ind}{lhs} = {rhs}" if m.re is _ASSIGN else f"{ind}for {lhs} in {rhs}")
+    return out
 
 # the general path's arguments after the buffers: the PSM blend's, the face rules'
 _PSM_ARGS = "bw, sx, sy, sz, ex, ey, ez, nt, c, w, opp, kprm"

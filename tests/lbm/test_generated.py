@@ -38,6 +38,23 @@ def test_loop_bodies_have_no_carried_values(vs):
     assert checked == 2  # row_aa, plane_mix (each both AA parities)
 
 
+@pytest.mark.parametrize("vs", [D3Q15, D3Q19], ids=lambda v: v.name)
+def test_plane_kernel_assigns_each_name_once(vs):
+    """codegen._single_assignment: in the plane kernel (two bodies, PSM and plain, and the PSM blend's
+    updates) every local name is assigned by one statement only, so Numba's SSA reconstruction has no
+    name to rebuild (it cost ~1 s of cold compile per stencil x precision before)."""
+    tree = ast.parse(codegen.generate(vs))
+    fn = next(n for n in tree.body if isinstance(n, ast.FunctionDef) and n.name == "plane_mix")
+    counts: dict[str, int] = {}
+    for node in ast.walk(fn):
+        if isinstance(node, ast.Assign | ast.For):
+            for t in node.targets if isinstance(node, ast.Assign) else [node.target]:
+                for n in ast.walk(t):
+                    if isinstance(n, ast.Name) and isinstance(n.ctx, ast.Store):
+                        counts[n.id] = counts.get(n.id, 0) + 1
+    assert counts and {k: v for k, v in counts.items() if v > 1} == {}
+
+
 def _python_callable(options: dict) -> dict:
     """The kernels' Numba options for a fresh copy called from the test: uncached, with a CPython
     wrapper (the package's copies are called from Numba only)."""
