@@ -29,8 +29,10 @@ FASTMATH = {"contract", "reassoc", "nsz", "arcp"}
 # array arguments it is a large part of each LLVM module to optimise and code-generate. Cold compile of
 # every LBM kernel, both stencils and precisions: 70.8 -> 62.6 s (-12 %; medians of 3 alternating
 # fresh-cache runs, session 15, the VM in a slow phase). The entry points (aa_step, aa_moments,
-# aa_check, aa_populations) keep theirs.
-CALLEE_OPTIONS = dict(cache=True, no_cpython_wrapper=True)
+# aa_check, aa_populations) keep theirs. No kernel is passed as a first-class function, so none needs
+# the C-callable wrapper either (``no_cfunc_wrapper``; aa_step's was 4 % of its LLVM module; the
+# compile-time gain was within the VM's noise).
+CALLEE_OPTIONS = dict(cache=True, no_cpython_wrapper=True, no_cfunc_wrapper=True)
 ROW_OPTIONS = dict(CALLEE_OPTIONS, fastmath=FASTMATH, error_model="numpy", nogil=True)
 if NOALIAS:
     ROW_OPTIONS["noalias"] = True

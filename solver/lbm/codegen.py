@@ -385,7 +385,7 @@ def _driver(vs: VelocitySet) -> list[str]:
         return add_seg(ind, ze, f"{ze} + 1", f"solid_index[x, y, {ze}] >= 0", zmo, zpo)
 
     return [
-        "@njit(cache=True, nogil=True)",
+        "@njit(cache=True, nogil=True, no_cfunc_wrapper=True)",
         f"def aa_step(x0, x1, f, {g}, parity, prm, prm_odd, forced, ci, c, w, opp, kprm, face_kind,",
         "            face_val, has_solid, solid_index, plane_offs, slot_cell, wslot, us_slot, ex_slot, nt,",
         "            ntf):",

@@ -537,7 +537,7 @@ def bulk_row(x, y, nx, ny, nz, face_kind):
     return True
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, no_cfunc_wrapper=True)
 def aa_populations(x0, x1, f, parity, ci, opp, face_kind, out):
     """Natural-layout pre-collision populations f_a(x) whatever the AA parity (copy into out), planes
     x0 <= x < x1 (serial, no GIL: fluid.run_slabs splits the planes over threads)."""
@@ -551,7 +551,7 @@ def aa_populations(x0, x1, f, parity, ci, opp, face_kind, out):
                     out[a, x, y, z] = buf[a, z]
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, no_cfunc_wrapper=True)
 def aa_moments(x0, x1, f, parity, ci, c, opp, face_kind, prm, rho_out, u_out):
     """rho and Guo-shifted u of the current state, whatever the AA parity, planes x0 <= x < x1 (serial,
     no GIL: fluid.run_slabs splits the planes over threads; a prange here cost ~1.3 s more compile)."""
@@ -575,7 +575,7 @@ def aa_moments(x0, x1, f, parity, ci, c, opp, face_kind, prm, rho_out, u_out):
                 u_out[2, x, y, z] = uz[z]
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, no_cfunc_wrapper=True)
 def aa_check(x0, x1, f, parity, ci, c, opp, face_kind, prm, has_solid, solid_index, phi, out):
     """Stability reduction of the planes x0 <= x < x1 in one pass, no field written (fluid.check_state;
     the moments as aa_moments computes them, in float64 from there): ``out[x0]`` = (max |u|^2, its flat
