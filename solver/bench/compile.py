@@ -11,9 +11,9 @@ work after its imports (Numba and NumPy import time is printed separately).
 
 ``--jobs``: the cold compile is timed for each number of processes given. With 2, the precisions are
 split between two children started together on one empty cache (each compiles every stencil in its
-precision), so the general-path kernels (kernels.py: stencil-generic, one compile per precision, ~9 s
-of the ~40 s of one stencil x precision with numba 0.68) compile once, not in both children as a
-split by stencil does; with a single precision the stencils are split. The figure is the wall-clock
+precision), so the general-path helpers (kernels.py: stencil-generic, one compile per precision)
+compile once, not in both children as a split by stencil does; with a single precision the stencils
+are split. The figure is the wall-clock
 time until both are done, as ``make -j2`` would count it.
 """
 
