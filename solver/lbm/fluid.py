@@ -136,12 +136,15 @@ class Fluid:
         self.face_kind, self.face_value = parse_faces(faces)
         self.faces = faces
         wm = 1.0 / tau if collision == "BGK" else omega_minus(tau, magic)
-        self._prm = kernels.make_prm(tau, wm, F, self.dtype)
+        # the general path (kernels.py: the face rules, the PSM blend of their cells) and the moments
+        # compute in float64 whatever the population dtype: their helpers compile once, not once per
+        # precision (kernels.py docstring); the bulk kernels (codegen, self._bulk_prm) stay in it
+        self._prm = kernels.make_prm(tau, wm, F, np.float64)
         self._ci = np.ascontiguousarray(self.vs.c, dtype=np.int64)
-        self._c = np.ascontiguousarray(self.vs.c, dtype=self.dtype)
-        self._w = self.vs.w.astype(self.dtype)
+        self._c = np.ascontiguousarray(self.vs.c, dtype=np.float64)
+        self._w = self.vs.w.astype(np.float64)
         self._opp = self.vs.opp.copy()
-        self._fv = self.face_value.astype(self.dtype)
+        self._fv = self.face_value.astype(np.float64)
         self._any_reflect = bool(np.any(self.face_kind != PERIODIC))
         self._buf, self._f = _population_array(self.vs.Q, shape, self.dtype)
         self._g = tuple(self._f[a] for a in range(self.vs.Q))  # disjoint slices for the row kernels

@@ -18,7 +18,12 @@ y face take the slow path (the periodic wrap of the z ends runs in the bulk kern
 
 Collision (collision.py): BGK is TRT with omega- = omega+; Guo forcing; PSM blend
 (MISSION eq. 12, psm.py) on cells with ``solid_index >= 0``. Every float literal comes from the
-``prm`` array in the population dtype, so float32 kernels stay float32.
+``prm`` array. **Precision:** the helpers compute in float64 for both population dtypes: the row
+buffers, ``prm``, ``c``, ``w`` and the face values are float64, the gathers widen float32 populations
+exactly and the scatters round the results to the population dtype once. So each helper compiles once
+for both precisions (cold compile: see benchmarks/lbm_vs_lbmpy.md, session 15), and a float32
+lattice's face cells are computed more accurately than its bulk, whose generated kernels
+(codegen.py) run in float32 throughout.
 
 ``prm`` layout: see ``PRM`` below.
 
@@ -288,7 +293,7 @@ def _psm_row(buf, out, sidx, x, ys, zs, bw, sx_, sy_, sz_, ex_, ey_, ez_, nt, c,
         if sidx[x, ys[z], zs[z]] < 0:
             continue
         cell = ys[z] * nzl + zs[z]
-        b = bw[cell]  # the buffers are in the population dtype: no float64 in a float32 kernel
+        b = bw[cell]  # the plane buffers are in the population dtype (the bulk kernels' ones)
         sx = sx_[cell]
         sy = sy_[cell]
         sz = sz_[cell]
@@ -543,7 +548,7 @@ def aa_populations(x0, x1, f, parity, ci, opp, face_kind, out):
     x0 <= x < x1 (serial, no GIL: fluid.run_slabs splits the planes over threads)."""
     Q, nx, ny, nz = f.shape
     for x in range(x0, x1):
-        buf = np.empty((Q, nz), f.dtype)
+        buf = np.empty((Q, nz), np.float64)
         for y in range(ny):
             _gather_row(f, x, y, parity, ci, opp, face_kind, buf)
             for a in range(Q):  # element loops, not slice assignment: see aa_moments
@@ -557,11 +562,11 @@ def aa_moments(x0, x1, f, parity, ci, c, opp, face_kind, prm, rho_out, u_out):
     no GIL: fluid.run_slabs splits the planes over threads; a prange here cost ~1.3 s more compile)."""
     Q, nx, ny, nz = f.shape
     for x in range(x0, x1):
-        buf = np.empty((Q, nz), f.dtype)
-        rho = np.empty(nz, f.dtype)
-        ux = np.empty(nz, f.dtype)
-        uy = np.empty(nz, f.dtype)
-        uz = np.empty(nz, f.dtype)
+        buf = np.empty((Q, nz), np.float64)
+        rho = np.empty(nz, np.float64)
+        ux = np.empty(nz, np.float64)
+        uy = np.empty(nz, np.float64)
+        uz = np.empty(nz, np.float64)
         for y in range(ny):
             _gather_row(f, x, y, parity, ci, opp, face_kind, buf)
             _moments_row(buf, c, prm, rho, ux, uy, uz)
@@ -578,18 +583,20 @@ def aa_moments(x0, x1, f, parity, ci, c, opp, face_kind, prm, rho_out, u_out):
 @njit(cache=True, nogil=True, no_cfunc_wrapper=True)
 def aa_check(x0, x1, f, parity, ci, c, opp, face_kind, prm, has_solid, solid_index, phi, out):
     """Stability reduction of the planes x0 <= x < x1 in one pass, no field written (fluid.check_state;
-    the moments as aa_moments computes them, in float64 from there): ``out[x0]`` = (max |u|^2, its flat
+    the moments exactly as aa_moments stores them, rounded to the population dtype, in float64 from
+    there): ``out[x0]`` = (max |u|^2, its flat
     cell index, max |rho - 1| over the cells that hold fluid, first flat cell whose rho is not finite,
     first whose |u|^2 is not finite; -1 where none). With ``has_solid``, a cell whose slot
     ``solid_index`` has phi = 1 (inside a grain: no physical fluid) is left out of max |rho - 1|,
     not out of the NaN/Inf and velocity checks. Cells are scanned in flat order, so "first" and the
     arg max (first of ties) do not depend on how the planes are split over threads."""
     Q, nx, ny, nz = f.shape
-    buf = np.empty((Q, nz), f.dtype)
-    rho = np.empty(nz, f.dtype)
-    ux = np.empty(nz, f.dtype)
-    uy = np.empty(nz, f.dtype)
-    uz = np.empty(nz, f.dtype)
+    buf = np.empty((Q, nz), np.float64)
+    rho = np.empty(nz, np.float64)
+    ux = np.empty(nz, np.float64)
+    uy = np.empty(nz, np.float64)
+    uz = np.empty(nz, np.float64)
+    m4 = np.empty(4, f.dtype)  # one cell's moments rounded as aa_moments stores them
     umax2 = -1.0
     imax = -1
     drho = 0.0
@@ -601,14 +608,18 @@ def aa_check(x0, x1, f, parity, ci, c, opp, face_kind, prm, has_solid, solid_ind
             _moments_row(buf, c, prm, rho, ux, uy, uz)
             base = (x * ny + y) * nz
             for z in range(nz):
-                r = np.float64(rho[z])
+                m4[0] = rho[z]
+                m4[1] = ux[z]
+                m4[2] = uy[z]
+                m4[3] = uz[z]
+                r = np.float64(m4[0])
                 if not np.isfinite(r):
                     if bad_r < 0:
                         bad_r = base + z
                     continue
-                vx = np.float64(ux[z])
-                vy = np.float64(uy[z])
-                vz = np.float64(uz[z])
+                vx = np.float64(m4[1])
+                vy = np.float64(m4[2])
+                vz = np.float64(m4[3])
                 u2 = vx * vx + vy * vy + vz * vz
                 if not np.isfinite(u2):
                     if bad_u < 0:
