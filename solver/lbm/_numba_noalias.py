@@ -33,6 +33,8 @@ FASTMATH = {"contract", "reassoc", "nsz", "arcp"}
 # the C-callable wrapper either (``no_cfunc_wrapper``; aa_step's was 4 % of its LLVM module; the
 # compile-time gain was within the VM's noise).
 CALLEE_OPTIONS = dict(cache=True, no_cpython_wrapper=True, no_cfunc_wrapper=True)
+# the entry points, called from Python threads (fluid.run_slabs) without the GIL
+ENTRY_OPTIONS = dict(cache=True, nogil=True, no_cfunc_wrapper=True)
 ROW_OPTIONS = dict(CALLEE_OPTIONS, fastmath=FASTMATH, error_model="numpy", nogil=True)
 if NOALIAS:
     ROW_OPTIONS["noalias"] = True

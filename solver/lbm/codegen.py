@@ -328,6 +328,7 @@ def _single_assignment(lines: list[str], taken: set[str]) -> list[str]:
         out.append(f"{ind}{lhs} = {rhs}" if m.re is _ASSIGN else f"{ind}for {lhs} in {rhs}")
     return out
 
+
 # the general path's arguments after the buffers: the PSM blend's, the face rules'
 _PSM_ARGS = "bw, sx, sy, sz, ex, ey, ez, nt, c, w, opp, kprm"
 _FACE_ARGS = "ci, c, w, opp, face_kind, face_val, kprm"
@@ -385,7 +386,7 @@ def _driver(vs: VelocitySet) -> list[str]:
         return add_seg(ind, ze, f"{ze} + 1", f"solid_index[x, y, {ze}] >= 0", zmo, zpo)
 
     return [
-        "@njit(cache=True, nogil=True, no_cfunc_wrapper=True)",
+        "@njit(**ENTRY_OPTIONS)",
         f"def aa_step(x0, x1, f, {g}, parity, prm, prm_odd, forced, ci, c, w, opp, kprm, face_kind,",
         "            face_val, has_solid, solid_index, plane_offs, slot_cell, wslot, us_slot, ex_slot, nt,",
         "            ntf):",
@@ -559,7 +560,7 @@ def generate(vs: VelocitySet) -> str:
          '``python -m solver.lbm.codegen``. Bulk rows of the in-place AA step (see codegen.py)."""', "",
          f"CALLEE_STAMP = {callee_stamp()!r}  # kernels.py + _numba_noalias.py (codegen.callee_stamp)", "",
          "import numpy as np", "from numba import njit", "",
-         "from solver.lbm._numba_noalias import ROW_OPTIONS",
+         "from solver.lbm._numba_noalias import ENTRY_OPTIONS, ROW_OPTIONS",
          "from solver.lbm.kernels import (_collide_row, _gather_line, _gather_row, _moments_row,",
          "                                _psm_row, _reflect, _reflect_line, _scatter_line, _scatter_row,",
          "                                bulk_row)", "",

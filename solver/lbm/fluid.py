@@ -139,12 +139,11 @@ class Fluid:
         # the general path (kernels.py: the face rules, the PSM blend of their cells) and the moments
         # compute in float64 whatever the population dtype: their helpers compile once, not once per
         # precision (kernels.py docstring); the bulk kernels (codegen, self._bulk_prm) stay in it
-        self._prm = kernels.make_prm(tau, wm, F, np.float64)
+        self._prm = kernels.make_prm(tau, wm, F)
         self._ci = np.ascontiguousarray(self.vs.c, dtype=np.int64)
         self._c = np.ascontiguousarray(self.vs.c, dtype=np.float64)
         self._w = self.vs.w.astype(np.float64)
         self._opp = self.vs.opp.copy()
-        self._fv = self.face_value.astype(np.float64)
         self._any_reflect = bool(np.any(self.face_kind != PERIODIC))
         self._buf, self._f = _population_array(self.vs.Q, shape, self.dtype)
         self._g = tuple(self._f[a] for a in range(self.vs.Q))  # disjoint slices for the row kernels
@@ -175,7 +174,6 @@ class Fluid:
             raise ValueError(f"face {face!r} density rho={rho} outside (0.5, 1.5); lattice densities must "
                              "stay near rho0 = 1 (|rho - 1| of a few percent)")
         self.face_value[k, 0] = rho
-        self._fv[k, 0] = rho
 
     # -- state -----------------------------------------------------------------------------------
     @property
@@ -343,7 +341,7 @@ class Fluid:
         for _ in range(int(n)):
             run_slabs(self._gen.aa_step, self.shape[0], threads, self._f, *self._g, self._parity,
                       self._bulk_prm, self._bulk_prm_odd, self._forced, self._ci, self._c, self._w,
-                      self._opp, self._prm, self.face_kind, self._fv, *args, nt, ntf)
+                      self._opp, self._prm, self.face_kind, self.face_value, *args, nt, ntf)
             if slots is not None:  # a solid list: its exchange summed over the steps, in float64
                 solid.exchange[slots] += field.exchange
             self._parity ^= 1

@@ -46,7 +46,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from solver.lbm._numba_noalias import CALLEE_OPTIONS, ROW_OPTIONS
+from solver.lbm._numba_noalias import CALLEE_OPTIONS, ENTRY_OPTIONS, ROW_OPTIONS
 
 PRM = ("omega_p", "omega_m", "Fx", "Fy", "Fz", "g_p", "g_m", "zero", "one", "half", "three", "p4_5", "p1_5",
        "nine", "two", "six")
@@ -54,12 +54,13 @@ PRM = ("omega_p", "omega_m", "Fx", "Fy", "Fz", "g_p", "g_m", "zero", "one", "hal
  I_SIX) = range(len(PRM))
 
 
-def make_prm(tau, omega_m, body_force, dtype) -> np.ndarray:
+def make_prm(tau, omega_m, body_force) -> np.ndarray:
+    """The general path's constants (``PRM``), float64 for both population dtypes (module docstring)."""
     wp = 1.0 / tau
     vals = dict(omega_p=wp, omega_m=omega_m, Fx=body_force[0], Fy=body_force[1], Fz=body_force[2],
                 g_p=1.0 - wp / 2.0, g_m=1.0 - omega_m / 2.0, zero=0.0, one=1.0, half=0.5, three=3.0,
                 p4_5=4.5, p1_5=1.5, nine=9.0, two=2.0, six=6.0)
-    return np.array([vals[k] for k in PRM], dtype=dtype)
+    return np.array([vals[k] for k in PRM], dtype=np.float64)
 
 
 @njit(**CALLEE_OPTIONS)
@@ -542,7 +543,7 @@ def bulk_row(x, y, nx, ny, nz, face_kind):
     return True
 
 
-@njit(cache=True, nogil=True, no_cfunc_wrapper=True)
+@njit(**ENTRY_OPTIONS)
 def aa_populations(x0, x1, f, parity, ci, opp, face_kind, out):
     """Natural-layout pre-collision populations f_a(x) whatever the AA parity (copy into out), planes
     x0 <= x < x1 (serial, no GIL: fluid.run_slabs splits the planes over threads)."""
@@ -556,7 +557,7 @@ def aa_populations(x0, x1, f, parity, ci, opp, face_kind, out):
                     out[a, x, y, z] = buf[a, z]
 
 
-@njit(cache=True, nogil=True, no_cfunc_wrapper=True)
+@njit(**ENTRY_OPTIONS)
 def aa_moments(x0, x1, f, parity, ci, c, opp, face_kind, prm, rho_out, u_out):
     """rho and Guo-shifted u of the current state, whatever the AA parity, planes x0 <= x < x1 (serial,
     no GIL: fluid.run_slabs splits the planes over threads; a prange here cost ~1.3 s more compile)."""
@@ -580,7 +581,7 @@ def aa_moments(x0, x1, f, parity, ci, c, opp, face_kind, prm, rho_out, u_out):
                 u_out[2, x, y, z] = uz[z]
 
 
-@njit(cache=True, nogil=True, no_cfunc_wrapper=True)
+@njit(**ENTRY_OPTIONS)
 def aa_check(x0, x1, f, parity, ci, c, opp, face_kind, prm, has_solid, solid_index, phi, out):
     """Stability reduction of the planes x0 <= x < x1 in one pass, no field written (fluid.check_state;
     the moments exactly as aa_moments stores them, rounded to the population dtype, in float64 from
