@@ -504,6 +504,13 @@ def aa_step(x0, x1, f, g0, g1, g2, g3, g4, g5, g6, g7, g8, g9, g10, g11, g12, g1
     npl = ny * nz if has_solid else 1
     bw, sx, sy, sz = np.zeros(npl, dt), np.zeros(npl, dt), np.zeros(npl, dt), np.zeros(npl, dt)
     ex, ey, ez = np.zeros(npl, dt), np.zeros(npl, dt), np.zeros(npl, dt)
+    # which cells of the plane hold a slot, one bit each (cell y nz + z at bit (y nz + z) % 64 of
+    # word (y nz + z) // 64; set from the slots, cleared after the plane): the segments are cut
+    # from it at a cost per chunk, not per cell, and solid_index is not streamed from memory
+    bits = np.zeros(npl // 64 + 2, np.uint64)
+    u0, u1, u6, u56, u63, u64 = (np.uint64(0), np.uint64(1), np.uint64(6), np.uint64(56),
+                                 np.uint64(63), np.uint64(64))
+    full = np.uint64(2**CHUNK - 1)
     # segments per row <= chunks per row <= nz // CHUNK + 1
     mseg = ny * (nz // CHUNK + 4) if has_solid or forced else 1  # + the two wrap cells
     seg_lo, seg_hi = np.empty(mseg, np.int64), np.empty(mseg, np.int64)
@@ -526,6 +533,7 @@ def aa_step(x0, x1, f, g0, g1, g2, g3, g4, g5, g6, g7, g8, g9, g10, g11, g12, g1
                 sx[cl] = us_slot[gs, 0]
                 sy[cl] = us_slot[gs, 1]
                 sz[cl] = us_slot[gs, 2]
+                bits[cl >> u6] |= u1 << (cl & u63)
         nbulk = 0
         ylo = np.int64(-1)  # first row of the current block of fluid rows (one call per block)
         nseg = 0
@@ -594,21 +602,27 @@ def aa_step(x0, x1, f, g0, g1, g2, g3, g4, g5, g6, g7, g8, g9, g10, g11, g12, g1
             # vector width), so no segment but a row's last runs a scalar remainder (a scalar PSM
             # cell costs ~25 ns, a vector one ~2). All the rows of the plane go in one call after
             # this loop, on the plane buffers (B is zero but at the solid cells).
+            yoff = y * nz
             if wrap:
+                a = np.uint64(yoff + z0w)
+                psm = ((bits[a >> u6] >> (a & u63)) & u1) != u0
                 seg_lo[nseg] = z0w
                 seg_hi[nseg] = z0w + 1
-                seg_psm[nseg] = solid_index[x, y, z0w] >= 0
+                seg_psm[nseg] = psm
                 seg_zmo[nseg] = w0m
                 seg_zpo[nseg] = w0p
                 nseg += 1
             sy0 = nseg  # chunks merge among themselves, never with a wrap cell
             for zc in range(zlo, zhi, CHUNK):
                 zc1 = min(zc + CHUNK, zhi)
-                psm = False
-                for z in range(zc, zc1):
-                    if solid_index[x, y, z] >= 0:
-                        psm = True
-                        break
+                # the chunk's CHUNK bits (at most two words; masked to the chunk, the last one short)
+                a = np.uint64(yoff + zc)
+                o = a & u63
+                v = bits[a >> u6] >> o
+                if o > u56:
+                    v |= bits[(a >> u6) + u1] << (u64 - o)
+                msk = full if zc1 - zc == CHUNK else (u1 << np.uint64(zc1 - zc)) - u1
+                psm = (v & msk) != u0
                 if nseg > sy0 and seg_psm[nseg - 1] == psm:
                     seg_hi[nseg - 1] = zc1
                 else:
@@ -619,9 +633,11 @@ def aa_step(x0, x1, f, g0, g1, g2, g3, g4, g5, g6, g7, g8, g9, g10, g11, g12, g1
                     seg_zpo[nseg] = zpo_b
                     nseg += 1
             if wrap:
+                a = np.uint64(yoff + z1w)
+                psm = ((bits[a >> u6] >> (a & u63)) & u1) != u0
                 seg_lo[nseg] = z1w
                 seg_hi[nseg] = z1w + 1
-                seg_psm[nseg] = solid_index[x, y, z1w] >= 0
+                seg_psm[nseg] = psm
                 seg_zmo[nseg] = w1m
                 seg_zpo[nseg] = w1p
                 nseg += 1
@@ -666,3 +682,4 @@ def aa_step(x0, x1, f, g0, g1, g2, g3, g4, g5, g6, g7, g8, g9, g10, g11, g12, g1
                 ex_slot[gs, 1] = ey[cl]
                 ex_slot[gs, 2] = ez[cl]
                 bw[cl] = 0
+                bits[cl >> u6] = u0
