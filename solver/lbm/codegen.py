@@ -569,7 +569,7 @@ def _driver(vs: VelocitySet) -> list[str]:
         "            sy0 = nseg  # chunks merge among themselves, never with a wrap cell",
         "            for zc in range(zlo, zhi, CHUNK):",
         "                zc1 = min(zc + CHUNK, zhi)",
-        "                # the chunk's CHUNK bits (at most two words; masked to the chunk, the last one short)",
+        "                # the chunk's bits (at most two words, masked to the chunk: the last may be short)",
         "                a = np.uint64(yoff + zc)",
         "                o = a & u63",
         "                v = bits[a >> u6] >> o",

@@ -615,7 +615,7 @@ def aa_step(x0, x1, f, g0, g1, g2, g3, g4, g5, g6, g7, g8, g9, g10, g11, g12, g1
             sy0 = nseg  # chunks merge among themselves, never with a wrap cell
             for zc in range(zlo, zhi, CHUNK):
                 zc1 = min(zc + CHUNK, zhi)
-                # the chunk's CHUNK bits (at most two words; masked to the chunk, the last one short)
+                # the chunk's bits (at most two words, masked to the chunk: the last may be short)
                 a = np.uint64(yoff + zc)
                 o = a & u63
                 v = bits[a >> u6] >> o
