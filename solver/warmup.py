@@ -93,22 +93,21 @@ def warm_lbm(numerics: dict) -> None:
 
 
 def warm_particles(numerics: dict, tmp: Path) -> None:
-    """Compile the particle side of the tiny scenes alone: DEM steps, the solid-fraction map and u_s
-    refresh, the force and torque sum -- one coupled step without its LBM part."""
-    from solver.coupling.forces import hydrodynamic_loads
+    """Compile the particle side of the tiny scenes alone: DEM steps, the solid-fraction map, the
+    per-particle sum of the entries' loads -- one coupled step without its LBM part (which forms u_s
+    and the entries' loads itself: solver.coupling.step)."""
+    from solver.coupling.forces import entry_loads
     from solver.coupling.run import build
 
     for lateral in LATERALS:
         sc = tiny_scene(numerics, lateral)
         _, units, coupled, particles = build(sc, tmp / f"warm_particles_{lateral}.nc")
-        exchange = coupled.field.exchange  # the slots' exchange as CoupledStep sums it (no LBM step ran)
-        exchange[...] = 0.0
-        f, t = hydrodynamic_loads(coupled.solid, exchange)
+        part6 = coupled.field.bodies[-1]  # the entries' loads as the LBM step fills them (none ran)
+        part6[...] = 0.0
+        f, t = entry_loads(coupled.solid, part6)
         particles.step(coupled.dem_substeps, external_force=units.to_physical(f, "force"),
                        external_torque=units.to_physical(t, "torque"))
         coupled._refresh()
-        coupled.mapper.update_velocity(coupled.solid, units.to_lattice(particles.velocity, "velocity"),
-                                       units.to_lattice(particles.angular_velocity, "angular_velocity"))
 
 
 def main(argv: list[str] | None = None) -> int:

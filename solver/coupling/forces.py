@@ -30,7 +30,7 @@ from numba import njit, prange
 from solver.coupling.solid_fraction import SolidList
 from solver.units import Units
 
-__all__ = ["hydrodynamic_loads", "hydrodynamic_loads_si", "hydrodynamic_loads_reference"]
+__all__ = ["entry_loads", "hydrodynamic_loads", "hydrodynamic_loads_si", "hydrodynamic_loads_reference"]
 
 
 @njit(cache=True, parallel=True, error_model="numpy")
@@ -73,7 +73,13 @@ def _loads(x, ptr, ent_p, ent_ii, ent_off, ent_n, pair_slot, pair_w, pair_j, pai
             part6[e, 3] = tx + y0 * fz - z0 * fy  # + (cx, y0, z0) x F
             part6[e, 4] = ty + z0 * fx - cx * fz
             part6[e, 5] = tz + cx * fy - y0 * fx
-    for p in range(x.shape[0]):
+    _entry_sums(part_ptr, part_ent, part6, force, torque)
+
+
+@njit(cache=True, error_model="numpy")
+def _entry_sums(part_ptr, part_ent, part6, force, torque):
+    """Pass 2 of :func:`_loads`: each particle sums its entries' (F, T) in a fixed order."""
+    for p in range(force.shape[0]):
         f0 = f1 = f2 = t0 = t1 = t2 = 0.0
         for t in range(part_ptr[p], part_ptr[p + 1]):
             e = part_ent[t]
@@ -106,6 +112,21 @@ def hydrodynamic_loads(solid: SolidList, exchange: np.ndarray) -> tuple[np.ndarr
     _loads(solid.x, solid.ptr, solid.ent_p, solid.ent_ii, solid.ent_off, solid.ent_n, solid.pair_slot,
            solid.pair_w, solid.pair_j, solid.pair_k, exchange, solid.part_ptr, solid.part_ent, part6, force,
            torque)
+    return force, torque
+
+
+def entry_loads(solid: SolidList, part6: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Force and torque (N, 3) on each particle, lattice units, from the per-entry loads ``part6``
+    (E, 6) that an LBM step with the rigid bodies attached filled (``solver.lbm.psm.PSMField.attach_bodies``:
+    the first pass of :func:`hydrodynamic_loads`, fused into the step); the same sums in the same
+    order as :func:`hydrodynamic_loads` of that step's exchange."""
+    ne = solid.ent_p.shape[0]
+    if part6.shape != (ne, 6) or part6.dtype != np.float64:
+        raise ValueError(f"part6 {part6.dtype} {part6.shape} != float64 ({ne}, 6) entries of the solid list")
+    n = solid.x.shape[0]
+    force = np.empty((n, 3))
+    torque = np.empty((n, 3))
+    _entry_sums(solid.part_ptr, solid.part_ent, part6, force, torque)
     return force, torque
 
 

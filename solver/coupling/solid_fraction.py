@@ -321,7 +321,7 @@ def _compact(index_flat, shape, ptr, ent_off, ent_n, nslot, offs, raw, mom, own,
                 pair_slot[q] = sl + off
 
 
-@njit(cache=True, parallel=True, fastmath=True, error_model="numpy")
+@njit(cache=True, parallel=True, error_model="numpy")
 def _update_velocity(x, v, w, ptr, ent_p, ent_ii, ent_off, ent_n, plane_offs, pair_slot, pair_w, pair_j,
                      pair_k, us):
     """u_s of every slot from new particle velocities on the stored map: ``u_s,c = sum_p w_pc u_p(x_c)``
@@ -568,17 +568,24 @@ class SolidMapper:
                          x.copy(), r.copy(), self.periodic, self.method, self.nsub, ent_p, ent_ii, ent_off,
                          ent_n, part_ptr, part_ent, b.pair_slot, b.pair_w, b.pair_j, b.pair_k, ptr, offs)
 
-    def update_velocity(self, solid: SolidList, v, w) -> None:
-        """Refresh ``solid.u_s`` in place from new particle velocities ``v``, ``w`` (N, 3, lattice units)
-        on the geometry of the last :meth:`map` (phi, slots and shares unchanged): a rigid sphere's cells
-        depend on its position only, so between re-maps only u_s changes. Cost: one pass over the pairs.
-        """
+    @staticmethod
+    def check_motion(solid: SolidList, v, w) -> tuple[np.ndarray, np.ndarray]:
+        """``v``, ``w`` (N, 3, lattice units) as C-contiguous float64 after the checks a u_s refresh
+        makes: finite, and no surface point faster than the PSM collision takes (U_S_MAX)."""
         n = solid.x.shape[0]
         v = np.ascontiguousarray(v, dtype=np.float64).reshape(n, 3)
         w = np.ascontiguousarray(w, dtype=np.float64).reshape(n, 3)
         if not (np.all(np.isfinite(v)) and np.all(np.isfinite(w))):
             raise ValueError("particle v or w holds NaN or Inf; the particle state is corrupt")
         _check_surface_speed(v, w, solid.r)
+        return v, w
+
+    def update_velocity(self, solid: SolidList, v, w) -> None:
+        """Refresh ``solid.u_s`` in place from new particle velocities ``v``, ``w`` (N, 3, lattice units)
+        on the geometry of the last :meth:`map` (phi, slots and shares unchanged): a rigid sphere's cells
+        depend on its position only, so between re-maps only u_s changes. Cost: one pass over the pairs.
+        """
+        v, w = self.check_motion(solid, v, w)
         _update_velocity(solid.x, v, w, solid.ptr, solid.ent_p, solid.ent_ii, solid.ent_off, solid.ent_n,
                          solid.plane_offs, solid.pair_slot, solid.pair_w, solid.pair_j, solid.pair_k,
                          solid.u_s)

@@ -5,9 +5,15 @@ Order of operations of one LBM step ``n -> n + 1`` (lattice time step ``dt``):
 1. **map** phi and u_s from the particle state at ``t_n`` (:mod:`solver.coupling.solid_fraction`;
    done at the end of the previous step, or at start-up);
 2. **collide-stream with PSM**: one LBM step on the solid list as a ``solver.lbm.psm.PSMField``
-   (its slots in x-plane order, B per slot from phi), each plane copying its slots' B and u_s into
-   buffers in cache and their momentum exchange E (fluid -> solid) of that step back;
-3. **sum forces**: F_p, T_p from E (:mod:`solver.coupling.forces`), in SI; with
+   (its slots in x-plane order, B per slot from phi) with the particles attached as rigid bodies
+   (``PSMField.attach_bodies``): each plane copies its slots' B into buffers in cache, forms u_s
+   there from the particles' velocities and spins on the map's (particle, cell) pairs, collides,
+   and sums each (particle, plane) entry's force and torque from the momentum exchange E (fluid ->
+   solid) still in cache -- the u_s refresh and the first pass of the force sum fused into the step
+   (the same sums in the same order as ``SolidMapper.update_velocity`` and
+   ``forces.hydrodynamic_loads``, tests/coupling/test_dense_field.py);
+3. **sum forces**: F_p, T_p from the entries' loads (:func:`solver.coupling.forces.entry_loads`), in
+   SI; with
    ``force_averaging`` the loads applied are the mean of this step's and the previous step's,
    ``(F^n + F^{n-1}) / 2`` (damps the noise of particles crossing grid lines; Ladd 1994,
    Strack & Cook 2007), the first step uses ``F^0``;
@@ -16,11 +22,11 @@ Order of operations of one LBM step ``n -> n + 1`` (lattice time step ``dt``):
 5. **update phi** from the new particle state (step 1 of the next step). With
    ``numerics.remap_displacement_cells`` = delta > 0 (a "skin", like a Verlet list's), phi is re-mapped
    only once some particle has moved more than delta cells (max-norm) since the last map; until then
-   only u_s is refreshed on the standing map (:meth:`SolidMapper.update_velocity`: for a rigid sphere
-   the cells and shares depend on its position alone). phi then lags the particles by at most delta:
-   the solid surface is misplaced by <= delta cells (0.05 cells = 0.8% of d at 6 cells/d; the measured
-   effect on a settling sphere is 2e-4, tests/coupling/test_run.py). delta = 0 (the default) maps
-   every step.
+   only the particles' velocities and spins are taken for the next step's u_s on the standing map
+   (for a rigid sphere the cells and shares depend on its position alone). phi then lags the
+   particles by at most delta: the solid surface is misplaced by <= delta cells (0.05 cells = 0.8% of
+   d at 6 cells/d; the measured effect on a settling sphere is 2e-4, tests/coupling/test_run.py).
+   delta = 0 (the default) maps every step.
 
 The particles are therefore one LBM step behind the fluid in the force they feel (explicit,
 first-order coupling in time), and the DEM resolves contacts on its own, finer clock. What the
@@ -39,7 +45,7 @@ from typing import Any
 
 import numpy as np
 
-from solver.coupling.forces import hydrodynamic_loads
+from solver.coupling.forces import entry_loads
 from solver.coupling.solid_fraction import SolidList, SolidMapper
 from solver.units import Units
 
@@ -138,6 +144,11 @@ class CoupledStep:
         self.torque = np.zeros((n, 3))
         self._prev = None  # (F, T) of the previous step, for force averaging
         self._exchange = np.empty((0, 3), fluid.dtype)  # the slots' exchange, in the population dtype
+        # the particles' rigid motion (lattice units) that each LBM step forms u_s from, and the
+        # per-entry loads it fills (psm.PSMField.attach_bodies), kept between maps
+        self._v = np.zeros((n, 3))
+        self._w = np.zeros((n, 3))
+        self._part6 = np.empty((0, 6))
         # the solid list in the form the LBM kernels read (slots by x-plane); its index is the mapper's
         self.field = fluid.psm_field(index=mapper.index)
         self.steps = 0
@@ -158,12 +169,24 @@ class CoupledStep:
         w = u.to_lattice(p.angular_velocity, "angular_velocity")
         s = self.mapper.map(x, u.to_lattice(p.radius, "length"), v, w)
         self.remaps += 1
-        if self.remap_displacement > 0.0:  # u_s by one formula whether or not phi was re-mapped
-            self.mapper.update_velocity(s, v, w)
-        # the LBM's field: the list's slots (x-plane order), B from phi; u_s and the exchange are the
-        # list's own arrays, so a u_s refresh reaches the next step
+        # the LBM's field: the list's slots (x-plane order), B from phi; u_s at every step from the
+        # particles' rigid motion on this map (one formula whether or not phi was re-mapped: the
+        # mapper's own u_s is not read), the loads summed per entry within the step
         self.field.attach_slots(s.plane_offs, s.slot_cell, s.phi, s.u_s, self._exchange_buffer(s.n_slots))
+        ne = s.ent_p.shape[0]
+        if self._part6.shape[0] < ne:
+            self._part6 = np.empty((max(int(1.5 * ne), 1024), 6))
+        self._set_motion(s, v, w)
+        self.field.attach_bodies(s.x, self._v, self._w, s.ptr, s.ent_p, s.ent_ii, s.ent_off, s.ent_n,
+                                 s.pair_slot, s.pair_w, s.pair_j, s.pair_k, self._part6[:ne])
         return s
+
+    def _set_motion(self, s: SolidList, v, w) -> None:
+        """The particle velocities and spins (lattice units) the next LBM step forms u_s from, checked
+        as a u_s refresh checks them (SolidMapper.check_motion)."""
+        v, w = self.mapper.check_motion(s, v, w)
+        self._v[...] = v
+        self._w[...] = w
 
     def _refresh(self) -> None:
         """Step 5: re-map phi if a particle has moved more than ``remap_displacement`` cells since the
@@ -173,8 +196,8 @@ class CoupledStep:
             moved = float(np.max(np.abs(x - self.solid.x))) if x.size else 0.0
             if moved <= self.remap_displacement:
                 u, p = self.units, self.particles
-                self.mapper.update_velocity(self.solid, u.to_lattice(p.velocity, "velocity"),
-                                            u.to_lattice(p.angular_velocity, "angular_velocity"))
+                self._set_motion(self.solid, u.to_lattice(p.velocity, "velocity"),
+                                 u.to_lattice(p.angular_velocity, "angular_velocity"))
                 return
         self.solid = self.map()
 
@@ -192,9 +215,9 @@ class CoupledStep:
         clock = time.perf_counter if self.timed else None
         t0 = clock() if clock else 0.0
         s = self.solid
-        self.fluid.step(1, solid=self.field)  # fills the slots' exchange (attached in map)
+        self.fluid.step(1, solid=self.field)  # u_s from self._v, self._w; fills the entries' loads
         t1 = clock() if clock else 0.0
-        f_lat, t_lat = hydrodynamic_loads(s, self.field.exchange)
+        f_lat, t_lat = entry_loads(s, self.field.bodies[-1])
         f = self.units.to_physical(f_lat, "force")
         t = self.units.to_physical(t_lat, "torque")
         if self.force_averaging:

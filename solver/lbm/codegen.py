@@ -414,6 +414,62 @@ def _general_line(ind: str) -> list[str]:
             f"{ind}_scatter_line(f, x, ysb, ze, parity, ci, opp, face_kind, outl)"]
 
 
+def _entry_head(ind: str) -> list[str]:
+    """An entry e = (particle p, unwrapped plane ent_ii[e]) of plane x: the offset of its cells from the
+    particle's mapped centre is x_c - x_p = (ecx, j + ey0, k + ez0) (solid_fraction.SolidList)."""
+    return [f"{ind}for e in range(eptr[x], eptr[x + 1]):",
+            f"{ind}    p = ent_p[e]",
+            f"{ind}    ecx = ent_ii[e] + 0.5 - bx[p, 0]",
+            f"{ind}    ey0 = 0.5 - bx[p, 1]",
+            f"{ind}    ez0 = 0.5 - bx[p, 2]"]
+
+
+def _body_velocity(ind: str) -> list[str]:
+    """u_s of the plane's slots from the rigid motion of its entries' particles, into the plane buffers
+    (zeroed at the slots before): solid_fraction._update_velocity, the same sums in the same order."""
+    return [*_entry_head(ind),
+            f"{ind}    wx, wy, wz = bom[p, 0], bom[p, 1], bom[p, 2]",
+            f"{ind}    ax = bv[p, 0] + wy * ez0 - wz * ey0",
+            f"{ind}    ay = bv[p, 1] + wz * ecx - wx * ez0",
+            f"{ind}    az = bv[p, 2] + wx * ey0 - wy * ecx",
+            f"{ind}    for q in range(ent_off[e], ent_off[e] + ent_n[e]):",
+            f"{ind}        cl = np.uintp(slot_cell[pair_slot[q]] - base)",
+            f"{ind}        wt = pair_w[q]",
+            f"{ind}        jj = np.float64(pair_j[q])",
+            f"{ind}        kk = np.float64(pair_k[q])",
+            f"{ind}        sx[cl] += wt * (ax + wy * kk - wz * jj)",
+            f"{ind}        sy[cl] += wt * (ay - wx * kk)",
+            f"{ind}        sz[cl] += wt * (az + wx * jj)"]
+
+
+def _body_loads(ind: str) -> list[str]:
+    """Each entry's force and torque from its pairs' exchange in the plane buffers, into part6[e]:
+    forces._loads's first pass, the same sums in the same order."""
+    return [*_entry_head(ind),
+            f"{ind}    fx = fy = fz = 0.0",
+            f"{ind}    tx = ty = tz = 0.0",
+            f"{ind}    for q in range(ent_off[e], ent_off[e] + ent_n[e]):",
+            f"{ind}        cl = np.uintp(slot_cell[pair_slot[q]] - base)",
+            f"{ind}        wgt = pair_w[q]",
+            f"{ind}        jj = np.float64(pair_j[q])",
+            f"{ind}        kk = np.float64(pair_k[q])",
+            f"{ind}        gx = wgt * ex[cl]",
+            f"{ind}        gy = wgt * ey[cl]",
+            f"{ind}        gz = wgt * ez[cl]",
+            f"{ind}        fx += gx",
+            f"{ind}        fy += gy",
+            f"{ind}        fz += gz",
+            f"{ind}        tx += jj * gz - kk * gy  # (0, j, k) x w E",
+            f"{ind}        ty += kk * gx",
+            f"{ind}        tz -= jj * gx",
+            f"{ind}    part6[e, 0] = fx",
+            f"{ind}    part6[e, 1] = fy",
+            f"{ind}    part6[e, 2] = fz",
+            f"{ind}    part6[e, 3] = tx + ey0 * fz - ez0 * fy  # + (ecx, ey0, ez0) x F",
+            f"{ind}    part6[e, 4] = ty + ez0 * fx - ecx * fz",
+            f"{ind}    part6[e, 5] = tz + ecx * fy - ey0 * fx"]
+
+
 def _driver(vs: VelocitySet) -> list[str]:
     g = ", ".join(f"g{a}" for a in range(vs.Q))
     psm = "bw, sx, sy, sz, ex, ey, ez, ntf"
@@ -436,7 +492,8 @@ def _driver(vs: VelocitySet) -> list[str]:
         "@njit(**ENTRY_OPTIONS)",
         f"def aa_step(x0, x1, f, {g}, parity, prm, prm_odd, forced, ci, c, w, opp, kprm, face_kind,",
         "            face_val, has_solid, solid_index, plane_offs, slot_cell, wslot, us_slot, ex_slot, nt,",
-        "            ntf):",
+        "            ntf, bodies, bx, bv, bom, eptr, ent_p, ent_ii, ent_off, ent_n, pair_slot, pair_w,",
+        "            pair_j, pair_k, part6):",
         '    """One in-place AA step (parity 0 even, 1 odd) of the planes x0 <= x < x1 of the lattice.',
         "    Serial and without the GIL: fluid.run_slabs runs contiguous slabs of planes on threads (each",
         "    plane reads exactly the memory it writes, so any split is race-free and gives the same bits).",
@@ -450,7 +507,14 @@ def _driver(vs: VelocitySet) -> list[str]:
         "    plane_offs[x] .. plane_offs[x + 1], slot g at flat cell slot_cell[g]) each plane first copies",
         "    its slots' B and u_s into plane buffers that stay in cache, in slot order, and after the",
         "    collision their exchange back, and zero its B: a fluid cell of a PSM segment reads B = 0 (its",
-        '    u_s and exchange entries are stale but finite, and the blend with B = 0 is the identity)."""',
+        "    u_s and exchange entries are stale but finite, and the blend with B = 0 is the identity).",
+        "    With ``bodies`` (psm.PSMField.attach_bodies: the slots are cells of rigid spheres, given as",
+        "    the mapper's (particle, cell) pairs) u_s is not read from the slots but formed in the plane",
+        "    buffers from the particles' rigid motion, u_s,c = sum_p w_pc (v_p + omega_p x (x_c - x_p)),",
+        "    and the exchange is not written back: each (particle, plane) entry sums its pairs' force and",
+        "    torque into part6 instead (solid_fraction._update_velocity and forces._loads, fused into the",
+        "    plane loop: their two passes over the slot arrays are gone, the plane buffers stay in cache).",
+        '    """',
         "    Q, nx, ny, nz = f.shape",
         "    dt = f.dtype",
         "    # the bulk kernels' parity: s = 0 even, 1 odd; the odd step runs mirrored (module docstring):",
@@ -510,8 +574,8 @@ def _driver(vs: VelocitySet) -> list[str]:
         "        # one integer type for every kernel argument: a literal -1 or another integer type would",
         "        # compile each row kernel again for that signature",
         "        x = np.int64(xu)",
-        "        if has_solid:  # the plane's slots into the buffers (all in the population dtype)",
-        "            base = x * npl",
+        "        base = x * npl",
+        "        if has_solid and not bodies:  # the plane's slots into the buffers (the population dtype)",
         "            for gs in range(plane_offs[x], plane_offs[x + 1]):",
         "                cl = np.uintp(slot_cell[gs] - base)  # unsigned: no negative-index wrap",
         "                bw[cl] = wslot[gs]",
@@ -519,6 +583,15 @@ def _driver(vs: VelocitySet) -> list[str]:
         "                sy[cl] = us_slot[gs, 1]",
         "                sz[cl] = us_slot[gs, 2]",
         "                bits[cl >> u6] |= u1 << (cl & u63)",
+        "        elif has_solid:  # B from the slots, u_s from the rigid motion of the plane's entries",
+        "            for gs in range(plane_offs[x], plane_offs[x + 1]):",
+        "                cl = np.uintp(slot_cell[gs] - base)",
+        "                bw[cl] = wslot[gs]",
+        "                sx[cl] = 0",
+        "                sy[cl] = 0",
+        "                sz[cl] = 0",
+        "                bits[cl >> u6] |= u1 << (cl & u63)",
+        *_body_velocity("            "),
         "        nbulk = 0",
         "        ylo = np.int64(-1)  # first row of the current block of fluid rows (one call per block)",
         "        nseg = 0",
@@ -610,12 +683,18 @@ def _driver(vs: VelocitySet) -> list[str]:
         "            y0 = np.int64(0)",
         f"            plane_mix({g}, x, y0, ny, seg_ptr, seg_lo, seg_hi, seg_psm, seg_zmo, seg_zpo, sp, kp,",
         f"                      {psm})",
-        "        if has_solid:  # the plane's exchange back to its slots",
+        "        if has_solid and not bodies:  # the plane's exchange back to its slots",
         "            for gs in range(plane_offs[x], plane_offs[x + 1]):",
         "                cl = np.uintp(slot_cell[gs] - base)",
         "                ex_slot[gs, 0] = ex[cl]",
         "                ex_slot[gs, 1] = ey[cl]",
         "                ex_slot[gs, 2] = ez[cl]",
+        "                bw[cl] = 0",
+        "                bits[cl >> u6] = u0",
+        "        elif has_solid:  # the plane's entries sum their loads; its B and bits cleared",
+        *_body_loads("            "),
+        "            for gs in range(plane_offs[x], plane_offs[x + 1]):",
+        "                cl = np.uintp(slot_cell[gs] - base)",
         "                bw[cl] = 0",
         "                bits[cl >> u6] = u0",
     ]

@@ -161,6 +161,11 @@ class Fluid:
         # aa_step (another dtype here compiled it twice per float32 stencil, ~4.5 s cold each, measured)
         self._no_slots = (np.zeros(shape[0] + 1, np.int64), np.zeros(0, np.int64), np.zeros(0, self.dtype),
                           np.zeros((0, 3), self.dtype), np.zeros((0, 3), self.dtype))
+        # likewise the rigid-body arguments without bodies (psm.PSMField.attach_bodies' types)
+        i8, z3 = np.zeros(0, np.int64), np.zeros((0, 3))
+        self._no_bodies = (False, z3, z3, z3, np.zeros(shape[0] + 1, np.int64), i8, i8, i8, i8,
+                           np.zeros(0, np.int32), np.zeros(0), np.zeros(0, np.int32), np.zeros(0, np.int32),
+                           np.zeros((0, 6)))
         self.set_equilibrium(1.0, (0.0, 0.0, 0.0))
 
     def set_face_density(self, face: str, rho: float) -> None:
@@ -313,8 +318,9 @@ class Fluid:
 
     def step(self, n: int = 1, solid=None, check: bool = True) -> None:
         """Advance n steps. ``solid``: a :class:`psm.PSMField` (its ``exchange`` is that of the last
-        step), or a psm.Solid or (index, phi, u_s[, exchange]), whose exchange (M, 3) is filled with
-        the momentum given by the fluid to the solid, summed over the n steps (solid held fixed).
+        step; with rigid bodies attached, its ``part6`` the entries' loads instead), or a psm.Solid or
+        (index, phi, u_s[, exchange]), whose exchange (M, 3) is filled with the momentum given by the
+        fluid to the solid, summed over the n steps (solid held fixed).
         ``check=False`` skips the per-cell validation of a solid list (one pass over the lattice) for
         a list valid by construction."""
         field, slots = None, None
@@ -333,18 +339,21 @@ class Fluid:
                                      f"({solid.phi.shape[0]}, 3)")
                 solid.exchange[...] = 0.0  # slots no cell refers to keep a zero exchange
                 field, slots = self.field_of(solid)
+        bodies = self._no_bodies
         if field is None:
             args = (False, self._no_index, *self._no_slots)
         else:
             args = (True, field.index, field.plane_offs, field.slot_cell, field.weight, field.u_s,
                     field.exchange)
+            if field.bodies is not None:
+                bodies = (True, *field.bodies)
         threads = self._threads()
         nt = self.weighting == "noble_torczynski"
         ntf = self.dtype(1.0 if nt else 0.0)
         for _ in range(int(n)):
             run_slabs(self._gen.aa_step, self.shape[0], threads, self._f, *self._g, self._parity,
                       self._bulk_prm, self._bulk_prm_odd, self._forced, self._ci, self._c, self._w,
-                      self._opp, self._prm, self.face_kind, self.face_value, *args, nt, ntf)
+                      self._opp, self._prm, self.face_kind, self.face_value, *args, nt, ntf, *bodies)
             if slots is not None:  # a solid list: its exchange summed over the steps, in float64
                 solid.exchange[slots] += field.exchange
             self._parity ^= 1

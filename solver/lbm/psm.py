@@ -27,6 +27,13 @@ the coupling attaches it after each map). Until session 11 the kernel gathered t
 cell through the index and scattered the exchange back the same way: on a packed bed with solid in
 84% of the cells that was half of the PSM step (60^3, 2 threads). :meth:`solver.lbm.fluid.Fluid.step`
 given a :class:`Solid` orders it into a field of its own.
+
+Rigid bodies (:meth:`PSMField.attach_bodies`, the coupling's path): when the slots are the cells of
+rigid spheres, given with the mapper's (particle, cell) pairs and shares, the step forms u_s in its
+plane buffers from the particles' velocities and spins and sums each (particle, plane) entry's force
+and torque from the exchange in cache; the slots' u_s and exchange arrays are then neither read nor
+written (the separate u_s refresh and force sum had read the pairs and the slot arrays twice more
+per step: solid_fraction._update_velocity and forces._loads, whose sums it does in the same order).
 """
 
 from __future__ import annotations
@@ -178,6 +185,41 @@ class PSMField:
                              f"{plane_offs[0]} ... {plane_offs[-1]}")
         self.plane_offs, self.slot_cell, self.u_s, self.exchange = plane_offs, slot_cell, u_s, exchange
         self.weight = weight(phi, self.tau, self.weighting).astype(self.dtype)
+        self.bodies = None  # a new slot list: its rigid bodies (if any) attached again after it
+
+    def attach_bodies(self, x, v, w, ptr, ent_p, ent_ii, ent_off, ent_n, pair_slot, pair_w, pair_j, pair_k,
+                      part6) -> None:
+        """The attached slots are cells of rigid spheres (module docstring): ``x`` (N, 3) the centres
+        the slots were mapped from, ``v``, ``w`` (N, 3) velocity and spin, all lattice units and read
+        at each step (update them in place); the mapper's entries and pairs for these slots
+        (``solver.coupling.solid_fraction.SolidList``: ``ptr`` its entries per x-plane, ``pair_slot``
+        into these slots); ``part6`` (E, 6) float64, filled by each step with every entry's force
+        and torque on its particle (lattice units, torque about the mapped centre). The slots' u_s
+        and exchange are then unused until :meth:`attach_slots` detaches the bodies."""
+        nx = self.shape[0]
+        ne = int(ent_p.shape[0])
+        n = int(x.shape[0]) if x.ndim == 2 else -1
+        checks = (("x", x, np.float64, (n, 3)), ("v", v, np.float64, (n, 3)), ("w", w, np.float64, (n, 3)),
+                  ("ptr", ptr, np.int64, (nx + 1,)), ("ent_p", ent_p, np.int64, (ne,)),
+                  ("ent_ii", ent_ii, np.int64, (ne,)), ("ent_off", ent_off, np.int64, None),
+                  ("ent_n", ent_n, np.int64, (ne,)), ("pair_slot", pair_slot, np.int32, None),
+                  ("pair_w", pair_w, np.float64, None), ("pair_j", pair_j, np.int32, None),
+                  ("pair_k", pair_k, np.int32, None), ("part6", part6, np.float64, (ne, 6)))
+        for name, a, dt, shape in checks:
+            if (a.dtype != dt or (shape is not None and a.shape != shape) or not a.flags.c_contiguous
+                    or a.ndim != (1 if shape is None else len(shape))):
+                raise ValueError(f"attach_bodies: {name} must be C-contiguous {np.dtype(dt)} "
+                                 f"{shape or '1-d'}, got {a.dtype} {a.shape}")
+        if ptr[0] != 0 or ptr[-1] != ne:
+            raise ValueError(f"attach_bodies: ptr must rise from 0 to the {ne} entries")
+        # the pairs' extent (an entry's pairs start at ent_off[e], with gaps between entries); their
+        # slots are the mapper's for the attached list, not checked one by one here
+        npairs = int((ent_off[:ne] + ent_n).max()) if ne else 0
+        if ent_off.shape[0] < ne or min(pair_slot.shape[0], pair_w.shape[0], pair_j.shape[0],
+                                        pair_k.shape[0]) < npairs:
+            raise ValueError(f"attach_bodies: the pair arrays hold fewer than the entries' {npairs} pairs "
+                             f"(or ent_off fewer than the {ne} entries)")
+        self.bodies = (x, v, w, ptr, ent_p, ent_ii, ent_off, ent_n, pair_slot, pair_w, pair_j, pair_k, part6)
 
     @property
     def n_slots(self) -> int:

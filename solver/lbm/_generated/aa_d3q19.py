@@ -521,7 +521,8 @@ def plane_mix(g0, g1, g2, g3, g4, g5, g6, g7, g8, g9, g10, g11, g12, g13, g14, g
 @njit(**ENTRY_OPTIONS)
 def aa_step(x0, x1, f, g0, g1, g2, g3, g4, g5, g6, g7, g8, g9, g10, g11, g12, g13, g14, g15, g16, g17, g18, parity, prm, prm_odd, forced, ci, c, w, opp, kprm, face_kind,
             face_val, has_solid, solid_index, plane_offs, slot_cell, wslot, us_slot, ex_slot, nt,
-            ntf):
+            ntf, bodies, bx, bv, bom, eptr, ent_p, ent_ii, ent_off, ent_n, pair_slot, pair_w,
+            pair_j, pair_k, part6):
     """One in-place AA step (parity 0 even, 1 odd) of the planes x0 <= x < x1 of the lattice.
     Serial and without the GIL: fluid.run_slabs runs contiguous slabs of planes on threads (each
     plane reads exactly the memory it writes, so any split is race-free and gives the same bits).
@@ -535,7 +536,14 @@ def aa_step(x0, x1, f, g0, g1, g2, g3, g4, g5, g6, g7, g8, g9, g10, g11, g12, g1
     plane_offs[x] .. plane_offs[x + 1], slot g at flat cell slot_cell[g]) each plane first copies
     its slots' B and u_s into plane buffers that stay in cache, in slot order, and after the
     collision their exchange back, and zero its B: a fluid cell of a PSM segment reads B = 0 (its
-    u_s and exchange entries are stale but finite, and the blend with B = 0 is the identity)."""
+    u_s and exchange entries are stale but finite, and the blend with B = 0 is the identity).
+    With ``bodies`` (psm.PSMField.attach_bodies: the slots are cells of rigid spheres, given as
+    the mapper's (particle, cell) pairs) u_s is not read from the slots but formed in the plane
+    buffers from the particles' rigid motion, u_s,c = sum_p w_pc (v_p + omega_p x (x_c - x_p)),
+    and the exchange is not written back: each (particle, plane) entry sums its pairs' force and
+    torque into part6 instead (solid_fraction._update_velocity and forces._loads, fused into the
+    plane loop: their two passes over the slot arrays are gone, the plane buffers stay in cache).
+    """
     Q, nx, ny, nz = f.shape
     dt = f.dtype
     # the bulk kernels' parity: s = 0 even, 1 odd; the odd step runs mirrored (module docstring):
@@ -593,8 +601,8 @@ def aa_step(x0, x1, f, g0, g1, g2, g3, g4, g5, g6, g7, g8, g9, g10, g11, g12, g1
         # one integer type for every kernel argument: a literal -1 or another integer type would
         # compile each row kernel again for that signature
         x = np.int64(xu)
-        if has_solid:  # the plane's slots into the buffers (all in the population dtype)
-            base = x * npl
+        base = x * npl
+        if has_solid and not bodies:  # the plane's slots into the buffers (the population dtype)
             for gs in range(plane_offs[x], plane_offs[x + 1]):
                 cl = np.uintp(slot_cell[gs] - base)  # unsigned: no negative-index wrap
                 bw[cl] = wslot[gs]
@@ -602,6 +610,31 @@ def aa_step(x0, x1, f, g0, g1, g2, g3, g4, g5, g6, g7, g8, g9, g10, g11, g12, g1
                 sy[cl] = us_slot[gs, 1]
                 sz[cl] = us_slot[gs, 2]
                 bits[cl >> u6] |= u1 << (cl & u63)
+        elif has_solid:  # B from the slots, u_s from the rigid motion of the plane's entries
+            for gs in range(plane_offs[x], plane_offs[x + 1]):
+                cl = np.uintp(slot_cell[gs] - base)
+                bw[cl] = wslot[gs]
+                sx[cl] = 0
+                sy[cl] = 0
+                sz[cl] = 0
+                bits[cl >> u6] |= u1 << (cl & u63)
+            for e in range(eptr[x], eptr[x + 1]):
+                p = ent_p[e]
+                ecx = ent_ii[e] + 0.5 - bx[p, 0]
+                ey0 = 0.5 - bx[p, 1]
+                ez0 = 0.5 - bx[p, 2]
+                wx, wy, wz = bom[p, 0], bom[p, 1], bom[p, 2]
+                ax = bv[p, 0] + wy * ez0 - wz * ey0
+                ay = bv[p, 1] + wz * ecx - wx * ez0
+                az = bv[p, 2] + wx * ey0 - wy * ecx
+                for q in range(ent_off[e], ent_off[e] + ent_n[e]):
+                    cl = np.uintp(slot_cell[pair_slot[q]] - base)
+                    wt = pair_w[q]
+                    jj = np.float64(pair_j[q])
+                    kk = np.float64(pair_k[q])
+                    sx[cl] += wt * (ax + wy * kk - wz * jj)
+                    sy[cl] += wt * (ay - wx * kk)
+                    sz[cl] += wt * (az + wx * jj)
         nbulk = 0
         ylo = np.int64(-1)  # first row of the current block of fluid rows (one call per block)
         nseg = 0
@@ -743,11 +776,43 @@ def aa_step(x0, x1, f, g0, g1, g2, g3, g4, g5, g6, g7, g8, g9, g10, g11, g12, g1
             y0 = np.int64(0)
             plane_mix(g0, g1, g2, g3, g4, g5, g6, g7, g8, g9, g10, g11, g12, g13, g14, g15, g16, g17, g18, x, y0, ny, seg_ptr, seg_lo, seg_hi, seg_psm, seg_zmo, seg_zpo, sp, kp,
                       bw, sx, sy, sz, ex, ey, ez, ntf)
-        if has_solid:  # the plane's exchange back to its slots
+        if has_solid and not bodies:  # the plane's exchange back to its slots
             for gs in range(plane_offs[x], plane_offs[x + 1]):
                 cl = np.uintp(slot_cell[gs] - base)
                 ex_slot[gs, 0] = ex[cl]
                 ex_slot[gs, 1] = ey[cl]
                 ex_slot[gs, 2] = ez[cl]
+                bw[cl] = 0
+                bits[cl >> u6] = u0
+        elif has_solid:  # the plane's entries sum their loads; its B and bits cleared
+            for e in range(eptr[x], eptr[x + 1]):
+                p = ent_p[e]
+                ecx = ent_ii[e] + 0.5 - bx[p, 0]
+                ey0 = 0.5 - bx[p, 1]
+                ez0 = 0.5 - bx[p, 2]
+                fx = fy = fz = 0.0
+                tx = ty = tz = 0.0
+                for q in range(ent_off[e], ent_off[e] + ent_n[e]):
+                    cl = np.uintp(slot_cell[pair_slot[q]] - base)
+                    wgt = pair_w[q]
+                    jj = np.float64(pair_j[q])
+                    kk = np.float64(pair_k[q])
+                    gx = wgt * ex[cl]
+                    gy = wgt * ey[cl]
+                    gz = wgt * ez[cl]
+                    fx += gx
+                    fy += gy
+                    fz += gz
+                    tx += jj * gz - kk * gy  # (0, j, k) x w E
+                    ty += kk * gx
+                    tz -= jj * gx
+                part6[e, 0] = fx
+                part6[e, 1] = fy
+                part6[e, 2] = fz
+                part6[e, 3] = tx + ey0 * fz - ez0 * fy  # + (ecx, ey0, ez0) x F
+                part6[e, 4] = ty + ez0 * fx - ecx * fz
+                part6[e, 5] = tz + ecx * fy - ey0 * fx
+            for gs in range(plane_offs[x], plane_offs[x + 1]):
+                cl = np.uintp(slot_cell[gs] - base)
                 bw[cl] = 0
                 bits[cl >> u6] = u0
