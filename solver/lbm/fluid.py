@@ -22,7 +22,7 @@ from concurrent.futures import ThreadPoolExecutor
 import numba
 import numpy as np
 
-from solver.lbm import codegen, kernels
+from solver.lbm import codegen, kernels, wall_swaps
 from solver.lbm.collision import omega_minus
 from solver.lbm.equilibrium import equilibrium
 from solver.lbm.faces import FACE_NAMES, PERIODIC, PRESSURE, parse_faces
@@ -145,6 +145,10 @@ class Fluid:
         self._w = self.vs.w.astype(np.float64)
         self._opp = self.vs.opp.copy()
         self._any_reflect = bool(np.any(self.face_kind != PERIODIC))
+        # resting walls on the odd step: the periodic bulk kernels around a swap of slot pairs
+        # (wall_swaps.py); the driver treats the swapped faces as periodic on that step
+        self._swap_faces = wall_swaps.swap_faces(self.face_kind, self.face_value, shape)
+        self._swaps = wall_swaps.swap_pairs(shape, self._ci, self._opp, self._swap_faces, self.face_kind)
         self._buf, self._f = _population_array(self.vs.Q, shape, self.dtype)
         self._g = tuple(self._f[a] for a in range(self.vs.Q))  # disjoint slices for the row kernels
         self._gen = importlib.import_module(f"solver.lbm._generated.aa_{stencil.lower()}")
@@ -350,10 +354,17 @@ class Fluid:
         threads = self._threads()
         nt = self.weighting == "noble_torczynski"
         ntf = self.dtype(1.0 if nt else 0.0)
+        swaps = self._swaps.shape[0] > 0
         for _ in range(int(n)):
+            odd_swaps = swaps and self._parity == 1
+            if odd_swaps:
+                wall_swaps.swap_slots(self._f, self._swaps)
             run_slabs(self._gen.aa_step, self.shape[0], threads, self._f, *self._g, self._parity,
                       self._bulk_prm, self._bulk_prm_odd, self._forced, self._ci, self._c, self._w,
-                      self._opp, self._prm, self.face_kind, self.face_value, *args, nt, ntf, *bodies)
+                      self._opp, self._prm, self.face_kind, self.face_value, self._swap_faces, *args, nt,
+                      ntf, *bodies)
+            if odd_swaps:
+                wall_swaps.swap_slots(self._f, self._swaps)
             if slots is not None:  # a solid list: its exchange summed over the steps, in float64
                 solid.exchange[slots] += field.exchange
             self._parity ^= 1

@@ -16,7 +16,9 @@ for it -- slot ``abar`` of its own cell; the reader of an incoming crossing link
 of its own cell. Only the z ends of rows at a non-periodic z face and rows on a non-periodic x or
 y face take the slow path (the periodic wrap of the z ends runs in the bulk kernels, codegen.py),
 and on the even step not even those of a resting wall: no cell reads or writes a neighbour then,
-and the resting wall's rule leaves the populations as they are.
+and the resting wall's rule leaves the populations as they are. On the odd step, an axis with
+resting walls on both faces runs the periodic bulk kernels too, around a swap of the slot pairs its
+crossing links form (wall_swaps.py), where every x and y face is periodic or such a wall.
 
 Collision (collision.py): BGK is TRT with omega- = omega+; Guo forcing; PSM blend
 (MISSION eq. 12, psm.py) on cells with ``solid_index >= 0``. Every float literal comes from the

@@ -22,9 +22,14 @@ FACE_SETS = {
     "pressure_z_walls_xy": {"z-": ("pressure", 1.02), "z+": ("pressure", 0.98), "x-": W0,
                             "x+": ("wall", (0.0, 0.01, 0.02)), "y-": ("pressure", 1.0),
                             "y+": ("pressure", 1.0)},
-    # the seepage column's faces: resting walls around, pressure below and above (on the even step
-    # the wall rows run the bulk kernels, and their z ends the lines of each y class)
+    # the seepage column's faces: resting walls around, pressure below and above (the wall rows run
+    # the bulk kernels, on the odd step by slot swaps, and their z ends the lines of each y class)
     "column": {"z-": ("pressure", 1.02), "z+": ("pressure", 0.98), "x-": W0, "x+": W0, "y-": W0, "y+": W0},
+    # resting walls on both faces of an axis: on the odd step the periodic bulk kernels around a swap
+    # of slot pairs (solver/lbm/wall_swaps.py) -- a channel between z walls (links that also wrap
+    # through periodic x or y faces), and a box of six resting walls (edges and corners)
+    "walls_z": {"z-": W0, "z+": W0},
+    "resting_box": {f: W0 for f in ("x-", "x+", "y-", "y+", "z-", "z+")},
 }
 # round-off budget: a few ulps of f ~ 0.3 accumulated over three steps
 ATOL = {"float32": 3e-6, "float64": 1e-14}
@@ -69,7 +74,8 @@ def test_kernel_matches_reference(stencil, collision, precision, faces):
     np.testing.assert_allclose(fl.density(), rho_ref, rtol=0, atol=20 * ATOL[precision])
 
 
-@pytest.mark.parametrize("face_set", ["pressure_z_walls_xy", "moving_walls_y", "column"])
+@pytest.mark.parametrize("face_set", ["pressure_z_walls_xy", "moving_walls_y", "column", "walls_z",
+                                      "resting_box"])
 @pytest.mark.parametrize("weighting", ["paper", "noble_torczynski"])
 @pytest.mark.parametrize("precision", ["float32", "float64"])
 @pytest.mark.parametrize("collision", ["BGK", "TRT"])
