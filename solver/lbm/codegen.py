@@ -398,8 +398,8 @@ def _general_row(ind: str) -> list[str]:
 
 def _general_line(ind: str) -> list[str]:
     """The general path on the cells (x, ysb[j], ze): the end ze = 0 or nz - 1 of the plane's bulk rows
-    at a non-periodic z face, those of one y class in one line (link kinds looked up once per
-    population, loops along the line), buffers of exactly the line's length (the helpers loop over all
+    at a non-periodic z face, in one line (link kinds looked up once per population and y class,
+    loops along the line), buffers of exactly the line's length (the helpers loop over all
     of a buffer's columns). See _general_row for why the calls are generated here."""
     return [f"{ind}for j in range(nl):",
             f"{ind}    zsl[j] = ze",
@@ -661,16 +661,12 @@ def _driver(vs: VelocitySet) -> list[str]:
         "            if wrap:",
         *wrap_cell("                ", "z1w", "w1m", "w1p"),
         "            seg_ptr[y + 1] = nseg",
-        # the z ends of the bulk rows at non-periodic z faces: two lines per plane and y class (y = 0,
-        # y = ny - 1, between: a resting y wall's rows are bulk rows on the even step), each line's
-        # cells with the same link kinds (kernels._reflect_line)
-        "        la = 0",
-        "        while la < nbulk:  # ys_bulk ascends: row 0 first, row ny - 1 last, each a line of its own",
-        "            lb = la + 1",
-        "            if ys_bulk[la] != 0 and ys_bulk[la] != ny - 1:",
-        "                lb = nbulk - 1 if ys_bulk[nbulk - 1] == ny - 1 else nbulk",
-        "            nl = lb - la",
-        "            ysb = ys_bulk[la:lb]",
+        # the z ends of the bulk rows at non-periodic z faces: two lines per plane, of all its bulk rows
+        # (kernels._reflect_line gives the cells of rows 0 and ny - 1 their own link kinds: a resting y
+        # wall's rows are bulk rows; each line call costs ~2 us beyond its cells, measured)
+        "        if nbulk > 0:",
+        "            nl = nbulk",
+        "            ysb = ys_bulk[:nl]",
         "            zsl = zsl_all[:nl]",
         "            # buffers of exactly the line's length (contiguous views of the call's buffers)",
         "            bufl = bufl_all[:Q * nl].reshape((Q, nl))",
@@ -682,7 +678,6 @@ def _driver(vs: VelocitySet) -> list[str]:
         "                if ze == nz - 1 and nz == 1:  # one cell deep: its only z end is done",
         "                    break",
         *_general_line("                "),
-        "            la = lb",
         "        if has_solid or forced:",
         "            y0 = np.int64(0)",
         f"            plane_mix({g}, x, y0, ny, seg_ptr, seg_lo, seg_hi, seg_psm, seg_zmo, seg_zpo, sp, kp,",

@@ -514,24 +514,36 @@ def _scatter_line(f, x, ys, z, parity, ci, opp, face_kind, out):
 
 @njit(**CALLEE_OPTIONS)
 def _reflect_line(buf, out, x, ys, z, shape, ci, c, w, opp, face_kind, face_val, prm, rho, ux, uy, uz, usq):
-    """Wall / pressure rule (faces.py) on the whole line for each population whose link leaves the
-    box (the same for every cell of the line: the driver's lines share x and the y class -- y = 0,
-    y = ny - 1 or between; on the odd step their x and y links stay inside, see _gather_line; on the
-    even step rows on a resting wall's x or y face are bulk rows too, and a link through both that
-    wall and the z face is a wall link, as in _reflect)."""
+    """Wall / pressure rule (faces.py) on the line's cells for each population whose link leaves the
+    box. The line holds all of a plane's bulk rows (ascending y; on the odd step their x and y links
+    stay inside or land on swapped slots, see _gather_line and wall_swaps.py). A link's kind is the
+    same for the cells between the y faces; a cell of row 0 or ny - 1 (only the first and the last can
+    be) has its own: on a resting y wall's face, a link through both that wall and the z face is a
+    wall link, as in _reflect."""
     Q = out.shape[0]
     nx, ny, nz = shape[0], shape[1], shape[2]
-    j0 = np.int64(0)
-    pofd = np.empty((3, ys.shape[0]), buf.dtype)
+    n = ys.shape[0]
+    jlo = np.int64(1) if ys[0] == 0 or ys[0] == ny - 1 else np.int64(0)  # [jlo, jhi): between the faces
+    jhi = np.int64(n - 1) if n >= 2 and ys[n - 1] == ny - 1 else np.int64(n)
+    pofd = np.empty((3, n), buf.dtype)
     flux = False  # pofd filled at the line's first pressure link (kind 2), not for walls only
     for a in range(1, Q):
-        k, fc = _link_kind(x + ci[a, 0], ys[0] + ci[a, 1], z + ci[a, 2], nx, ny, nz, face_kind)
-        if k == 2 and not flux:
-            _off_diagonal_flux(buf, c, pofd)
-            flux = True
-        if k != 0:
-            _reflect_cells(buf, out, a, opp[a], j0, ys.shape[0], k, fc, c, w, face_val, prm, rho, ux, uy, uz,
-                           usq, pofd)
+        for part in range(3):  # the first cell (if on a y face), the cells between, the last (if)
+            if part == 0:
+                j0, j1 = np.int64(0), jlo
+            elif part == 1:
+                j0, j1 = jlo, jhi
+            else:
+                j0, j1 = jhi, np.int64(n)
+            if j1 <= j0:
+                continue
+            k, fc = _link_kind(x + ci[a, 0], ys[j0] + ci[a, 1], z + ci[a, 2], nx, ny, nz, face_kind)
+            if k == 2 and not flux:
+                _off_diagonal_flux(buf, c, pofd)
+                flux = True
+            if k != 0:
+                _reflect_cells(buf, out, a, opp[a], j0, j1, k, fc, c, w, face_val, prm, rho, ux, uy, uz, usq,
+                               pofd)
 
 
 @njit(**CALLEE_OPTIONS)
