@@ -528,22 +528,28 @@ def _reflect_line(buf, out, x, ys, z, shape, ci, c, w, opp, face_kind, face_val,
     pofd = np.empty((3, n), buf.dtype)
     flux = False  # pofd filled at the line's first pressure link (kind 2), not for walls only
     for a in range(1, Q):
-        for part in range(3):  # the first cell (if on a y face), the cells between, the last (if)
-            if part == 0:
-                j0, j1 = np.int64(0), jlo
-            elif part == 1:
-                j0, j1 = jlo, jhi
+        # the parts: the first cell (if on a y face), the cells between, the last (if); neighbouring
+        # parts of one link kind and face take one call (each call costs ~0.2 us beyond its cells)
+        j0 = np.int64(0)
+        k0, f0 = _link_kind(x + ci[a, 0], ys[0] + ci[a, 1], z + ci[a, 2], nx, ny, nz, face_kind)
+        for part in range(1, 4):
+            if part < 3:
+                j = jlo if part == 1 else jhi
+                if j <= j0 or j >= n:
+                    continue
+                k1, f1 = _link_kind(x + ci[a, 0], ys[j] + ci[a, 1], z + ci[a, 2], nx, ny, nz, face_kind)
+                if k1 == k0 and f1 == f0:
+                    continue
             else:
-                j0, j1 = jhi, np.int64(n)
-            if j1 <= j0:
-                continue
-            k, fc = _link_kind(x + ci[a, 0], ys[j0] + ci[a, 1], z + ci[a, 2], nx, ny, nz, face_kind)
-            if k == 2 and not flux:
+                j = np.int64(n)
+                k1, f1 = k0, f0
+            if k0 == 2 and not flux:
                 _off_diagonal_flux(buf, c, pofd)
                 flux = True
-            if k != 0:
-                _reflect_cells(buf, out, a, opp[a], j0, j1, k, fc, c, w, face_val, prm, rho, ux, uy, uz, usq,
+            if k0 != 0:
+                _reflect_cells(buf, out, a, opp[a], j0, j, k0, f0, c, w, face_val, prm, rho, ux, uy, uz, usq,
                                pofd)
+            j0, k0, f0 = j, k1, f1
 
 
 @njit(**CALLEE_OPTIONS)
