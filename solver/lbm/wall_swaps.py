@@ -61,7 +61,14 @@ def swap_pairs(shape, c: np.ndarray, opp: np.ndarray, swapped: np.ndarray,
     shape = np.asarray(shape, np.int64)
     axes = np.array([swapped[0], swapped[2], swapped[4]])
     periodic = np.array([face_kind[2 * a] == PERIODIC for a in range(3)])
-    X = np.stack(np.meshgrid(*[np.arange(n) for n in shape], indexing="ij"), -1).reshape(-1, 3)
+    # the cells a crossing link can start from: the layers on the swapped faces
+    shell = np.zeros(tuple(shape), bool)
+    for ax in range(3):
+        if axes[ax]:
+            lo = [slice(None)] * 3
+            lo[ax] = [0, shape[ax] - 1]
+            shell[tuple(lo)] = True
+    X = np.argwhere(shell).astype(np.int64)
     rows = []
     for a in range(1, c.shape[0]):
         b = int(opp[a])
