@@ -375,7 +375,8 @@ def _reflect_cells(buf, out, a, abar, z0, z1, kind, fc, c, w, face_val, prm, rho
             if fc & (1 << wf):
                 cu += c[a, 0] * face_val[wf, 0] + c[a, 1] * face_val[wf, 1] + c[a, 2] * face_val[wf, 2]
         s = prm[I_SIX] * w[a] * cu
-        for z in range(z0, z1):
+        for zi in range(z0, z1):
+            z = np.uintp(zi)  # unsigned: no negative-index wrap, the loop vectorises
             o[z] = o[z] - s * rho[z]
     else:
         wa = w[a]
@@ -404,7 +405,8 @@ def _reflect_cells(buf, out, a, abar, z0, z1, kind, fc, c, w, face_val, prm, rho
         u_tb = uy if tb == 1 else uz
         p_ta = pofd[min(nax, ta) + max(nax, ta) - 1]
         p_tb = pofd[min(nax, tb) + max(nax, tb) - 1]
-        for z in range(z0, z1):
+        for zi in range(z0, z1):
+            z = np.uintp(zi)  # unsigned: no negative-index wrap, the loop vectorises
             r = rho[z]
             un = u_n[z]
             eu = cx * ux[z] + cy * uy[z] + cz * uz[z]
