@@ -229,14 +229,14 @@ def _closed_body(vs: VelocitySet, ind: str, solid: bool, bi: str = "zb", *, stor
         L += [stores[p], stores[p + 1]]
     if solid:
         L.append("ub = usg * b")  # the exchange as written: mirrored back on the odd step
-        for a in _AX:
-            L.append(f"e{a}[{bi}] = ub * (j{a} + eF{a} - rho * v{a})")
+        for a in _AX:  # over the cell's u_s (read above): one plane buffer per component, not two
+            L.append(f"s{a}[{bi}] = ub * (j{a} + eF{a} - rho * v{a})")
     return [ind + s for s in L]
 
 
 def _header(vs, psm):
     g = ", ".join(f"g{a}" for a in range(vs.Q))
-    extra = ", bw, sx, sy, sz, ex, ey, ez, ntf" if psm else ""
+    extra = ", bw, sx, sy, sz, ntf" if psm else ""
     return g, extra
 
 
@@ -375,7 +375,7 @@ def _single_assignment(lines: list[str], taken: set[str]) -> list[str]:
 
 
 # the general path's arguments after the buffers: the PSM blend's, the face rules'
-_PSM_ARGS = "bw, sx, sy, sz, ex, ey, ez, nt, c, w, opp, kprm"
+_PSM_ARGS = "bw, sx, sy, sz, sx, sy, sz, nt, c, w, opp, kprm"  # the exchange over u_s, as plane_mix
 _FACE_ARGS = "ci, c, w, opp, face_kind, face_val, kprm"
 
 
@@ -453,9 +453,9 @@ def _body_loads(ind: str) -> list[str]:
             f"{ind}        wgt = pair_w[q]",
             f"{ind}        jj = np.float64(pair_j[q])",
             f"{ind}        kk = np.float64(pair_k[q])",
-            f"{ind}        gx = wgt * ex[cl]",
-            f"{ind}        gy = wgt * ey[cl]",
-            f"{ind}        gz = wgt * ez[cl]",
+            f"{ind}        gx = wgt * sx[cl]",
+            f"{ind}        gy = wgt * sy[cl]",
+            f"{ind}        gz = wgt * sz[cl]",
             f"{ind}        fx += gx",
             f"{ind}        fy += gy",
             f"{ind}        fz += gz",
@@ -472,7 +472,7 @@ def _body_loads(ind: str) -> list[str]:
 
 def _driver(vs: VelocitySet) -> list[str]:
     g = ", ".join(f"g{a}" for a in range(vs.Q))
-    psm = "bw, sx, sy, sz, ex, ey, ez, ntf"
+    psm = "bw, sx, sy, sz, ntf"
 
     def pick(ind, z0, z1, zmo, zpo, y0="ylo", y1="y + 1"):
         return [f"{ind}row_aa({g}, x, {y0}, {y1}, {z0}, {z1}, {zmo}, {zpo}, sp, kp)"]
@@ -506,8 +506,9 @@ def _driver(vs: VelocitySet) -> list[str]:
         "    path (kernels.py). With solid (psm.PSMField: slots ordered by x-plane, plane x's in",
         "    plane_offs[x] .. plane_offs[x + 1], slot g at flat cell slot_cell[g]) each plane first copies",
         "    its slots' B and u_s into plane buffers that stay in cache, in slot order, and after the",
-        "    collision their exchange back, and zero its B: a fluid cell of a PSM segment reads B = 0 (its",
-        "    u_s and exchange entries are stale but finite, and the blend with B = 0 is the identity).",
+        "    collision their exchange (written over u_s) back, and zero its B: a fluid cell of a PSM",
+        "    segment reads B = 0 (its u_s entry is stale but finite, and the blend with B = 0 is the",
+        "    identity).",
         "    With ``bodies`` (psm.PSMField.attach_bodies: the slots are cells of rigid spheres, given as",
         "    the mapper's (particle, cell) pairs) u_s is not read from the slots but formed in the plane",
         "    buffers from the particles' rigid motion, u_s,c = sum_p w_pc (v_p + omega_p x (x_c - x_p)),",
@@ -553,10 +554,11 @@ def _driver(vs: VelocitySet) -> list[str]:
         "    ys_bulk = np.empty(ny, np.int64)  # a plane's bulk rows, for their z ends",
         "    # the plane buffers of the solid: cell (y, z) at y nz + z (only cells of PSM segments are",
         "    # read). B is zero at every cell but the plane's slots (each plane zeroes its own after it),",
-        "    # so a fluid cell of a PSM segment blends with B = 0; u_s and the exchange are finite there",
+        "    # so a fluid cell of a PSM segment blends with B = 0; its u_s is finite there. A cell's",
+        "    # exchange is written over its u_s (read before it in the same cell): four buffers, not seven",
+        "    # (in cache more often: at 200^2 cells a plane, 640 KB against 1.1 MB)",
         "    npl = ny * nz if has_solid else 1",
         "    bw, sx, sy, sz = np.zeros(npl, dt), np.zeros(npl, dt), np.zeros(npl, dt), np.zeros(npl, dt)",
-        "    ex, ey, ez = np.zeros(npl, dt), np.zeros(npl, dt), np.zeros(npl, dt)",
         "    # which cells of the plane hold a slot, one bit each (cell y nz + z at bit (y nz + z) % 64 of",
         "    # word (y nz + z) // 64; set from the slots, cleared after the plane): the segments are cut",
         "    # from it at a cost per chunk, not per cell, and solid_index is not streamed from memory",
@@ -685,9 +687,9 @@ def _driver(vs: VelocitySet) -> list[str]:
         "        if has_solid and not bodies:  # the plane's exchange back to its slots",
         "            for gs in range(plane_offs[x], plane_offs[x + 1]):",
         "                cl = np.uintp(slot_cell[gs] - base)",
-        "                ex_slot[gs, 0] = ex[cl]",
-        "                ex_slot[gs, 1] = ey[cl]",
-        "                ex_slot[gs, 2] = ez[cl]",
+        "                ex_slot[gs, 0] = sx[cl]",
+        "                ex_slot[gs, 1] = sy[cl]",
+        "                ex_slot[gs, 2] = sz[cl]",
         "                bw[cl] = 0",
         "                bits[cl >> u6] = u0",
         "        elif has_solid:  # the plane's entries sum their loads; its B and bits cleared",

@@ -99,7 +99,7 @@ def test_psm_loop_vectorises():
     exec(compile(ast.Module(body=[fn], type_ignores=[]), "<generated>", "exec"), ns)
     kern = njit(**_python_callable(ROW_OPTIONS))(ns["plane_mix"])
     g = [np.ones((3, 3, 16), np.float32) / 15 for _ in range(15)]
-    row = [np.zeros(3 * 16, np.float32) for _ in range(7)]
+    row = [np.zeros(3 * 16, np.float32) for _ in range(4)]  # B, u_s (the exchange written over u_s)
     seg_ptr = np.array([0, 0, 2, 2])
     seg_lo, seg_hi = np.array([1, 8]), np.array([8, 15])
     seg_psm = np.array([True, False])

@@ -182,7 +182,7 @@ def row_aa(g0, g1, g2, g3, g4, g5, g6, g7, g8, g9, g10, g11, g12, g13, g14, g15,
 
 
 @njit(**ROW_OPTIONS)
-def plane_mix(g0, g1, g2, g3, g4, g5, g6, g7, g8, g9, g10, g11, g12, g13, g14, g15, g16, g17, g18, x, y0, y1, seg_ptr, seg_lo, seg_hi, seg_psm, seg_zmo, seg_zpo, s, prm, bw, sx, sy, sz, ex, ey, ez, ntf):
+def plane_mix(g0, g1, g2, g3, g4, g5, g6, g7, g8, g9, g10, g11, g12, g13, g14, g15, g16, g17, g18, x, y0, y1, seg_ptr, seg_lo, seg_hi, seg_psm, seg_zmo, seg_zpo, s, prm, bw, sx, sy, sz, ntf):
     """AA step of the bulk rows of plane x by segments (codegen._plane_mix)."""
     omega_p = prm[0]
     omega_m = prm[1]
@@ -372,9 +372,9 @@ def plane_mix(g0, g1, g2, g3, g4, g5, g6, g7, g8, g9, g10, g11, g12, g13, g14, g
                     g18[x, ym, zp] = p17
                     g17[x, yp, zm] = p18
                     ub = usg * b
-                    ex[zb] = ub * (jx + eFx - rho * vx)
-                    ey[zb] = ub * (jy + eFy - rho * vy)
-                    ez[zb] = ub * (jz + eFz - rho * vz)
+                    sx[zb] = ub * (jx + eFx - rho * vx)
+                    sy[zb] = ub * (jy + eFy - rho * vy)
+                    sz[zb] = ub * (jz + eFz - rho * vz)
             else:
                 zmo_1 = seg_zmo[sg]
                 zpo_1 = seg_zpo[sg]
@@ -535,8 +535,9 @@ def aa_step(x0, x1, f, g0, g1, g2, g3, g4, g5, g6, g7, g8, g9, g10, g11, g12, g1
     path (kernels.py). With solid (psm.PSMField: slots ordered by x-plane, plane x's in
     plane_offs[x] .. plane_offs[x + 1], slot g at flat cell slot_cell[g]) each plane first copies
     its slots' B and u_s into plane buffers that stay in cache, in slot order, and after the
-    collision their exchange back, and zero its B: a fluid cell of a PSM segment reads B = 0 (its
-    u_s and exchange entries are stale but finite, and the blend with B = 0 is the identity).
+    collision their exchange (written over u_s) back, and zero its B: a fluid cell of a PSM
+    segment reads B = 0 (its u_s entry is stale but finite, and the blend with B = 0 is the
+    identity).
     With ``bodies`` (psm.PSMField.attach_bodies: the slots are cells of rigid spheres, given as
     the mapper's (particle, cell) pairs) u_s is not read from the slots but formed in the plane
     buffers from the particles' rigid motion, u_s,c = sum_p w_pc (v_p + omega_p x (x_c - x_p)),
@@ -580,10 +581,11 @@ def aa_step(x0, x1, f, g0, g1, g2, g3, g4, g5, g6, g7, g8, g9, g10, g11, g12, g1
     ys_bulk = np.empty(ny, np.int64)  # a plane's bulk rows, for their z ends
     # the plane buffers of the solid: cell (y, z) at y nz + z (only cells of PSM segments are
     # read). B is zero at every cell but the plane's slots (each plane zeroes its own after it),
-    # so a fluid cell of a PSM segment blends with B = 0; u_s and the exchange are finite there
+    # so a fluid cell of a PSM segment blends with B = 0; its u_s is finite there. A cell's
+    # exchange is written over its u_s (read before it in the same cell): four buffers, not seven
+    # (in cache more often: at 200^2 cells a plane, 640 KB against 1.1 MB)
     npl = ny * nz if has_solid else 1
     bw, sx, sy, sz = np.zeros(npl, dt), np.zeros(npl, dt), np.zeros(npl, dt), np.zeros(npl, dt)
-    ex, ey, ez = np.zeros(npl, dt), np.zeros(npl, dt), np.zeros(npl, dt)
     # which cells of the plane hold a slot, one bit each (cell y nz + z at bit (y nz + z) % 64 of
     # word (y nz + z) // 64; set from the slots, cleared after the plane): the segments are cut
     # from it at a cost per chunk, not per cell, and solid_index is not streamed from memory
@@ -651,7 +653,7 @@ def aa_step(x0, x1, f, g0, g1, g2, g3, g4, g5, g6, g7, g8, g9, g10, g11, g12, g1
                 if has_solid:
                     for j in range(nz):
                         ys_row[j] = y
-                    _psm_row(buf, out, solid_index, x, ys_row, zs_row, bw, sx, sy, sz, ex, ey, ez, nt, c, w, opp, kprm,
+                    _psm_row(buf, out, solid_index, x, ys_row, zs_row, bw, sx, sy, sz, sx, sy, sz, nt, c, w, opp, kprm,
                              rho, ux, uy, uz, usq)
                 _reflect(buf, out, x, y, (nx, ny, nz), ci, c, w, opp, face_kind, face_val, kprm, rho, ux, uy, uz, usq)
                 _scatter_row(f, x, y, parity, ci, opp, face_kind, out)
@@ -766,7 +768,7 @@ def aa_step(x0, x1, f, g0, g1, g2, g3, g4, g5, g6, g7, g8, g9, g10, g11, g12, g1
                 _moments_row(bufl, c, kprm, rhol, uxl, uyl, uzl)
                 _collide_row(bufl, outl, c, w, kprm, rhol, uxl, uyl, uzl, usql, uFl)
                 if has_solid:
-                    _psm_row(bufl, outl, solid_index, x, ysb, zsl, bw, sx, sy, sz, ex, ey, ez, nt, c, w, opp, kprm,
+                    _psm_row(bufl, outl, solid_index, x, ysb, zsl, bw, sx, sy, sz, sx, sy, sz, nt, c, w, opp, kprm,
                              rhol, uxl, uyl, uzl, usql)
                 _reflect_line(bufl, outl, x, ysb, ze, (nx, ny, nz), ci, c, w, opp, face_kind, face_val, kprm,
                               rhol, uxl, uyl, uzl, usql)
@@ -774,13 +776,13 @@ def aa_step(x0, x1, f, g0, g1, g2, g3, g4, g5, g6, g7, g8, g9, g10, g11, g12, g1
         if has_solid or forced:
             y0 = np.int64(0)
             plane_mix(g0, g1, g2, g3, g4, g5, g6, g7, g8, g9, g10, g11, g12, g13, g14, g15, g16, g17, g18, x, y0, ny, seg_ptr, seg_lo, seg_hi, seg_psm, seg_zmo, seg_zpo, sp, kp,
-                      bw, sx, sy, sz, ex, ey, ez, ntf)
+                      bw, sx, sy, sz, ntf)
         if has_solid and not bodies:  # the plane's exchange back to its slots
             for gs in range(plane_offs[x], plane_offs[x + 1]):
                 cl = np.uintp(slot_cell[gs] - base)
-                ex_slot[gs, 0] = ex[cl]
-                ex_slot[gs, 1] = ey[cl]
-                ex_slot[gs, 2] = ez[cl]
+                ex_slot[gs, 0] = sx[cl]
+                ex_slot[gs, 1] = sy[cl]
+                ex_slot[gs, 2] = sz[cl]
                 bw[cl] = 0
                 bits[cl >> u6] = u0
         elif has_solid:  # the plane's entries sum their loads; its B and bits cleared
@@ -796,9 +798,9 @@ def aa_step(x0, x1, f, g0, g1, g2, g3, g4, g5, g6, g7, g8, g9, g10, g11, g12, g1
                     wgt = pair_w[q]
                     jj = np.float64(pair_j[q])
                     kk = np.float64(pair_k[q])
-                    gx = wgt * ex[cl]
-                    gy = wgt * ey[cl]
-                    gz = wgt * ez[cl]
+                    gx = wgt * sx[cl]
+                    gy = wgt * sy[cl]
+                    gz = wgt * sz[cl]
                     fx += gx
                     fy += gy
                     fz += gz
