@@ -148,7 +148,8 @@ class Fluid:
         # resting walls on the odd step: the periodic bulk kernels around a swap of slot pairs
         # (wall_swaps.py); the driver treats the swapped faces as periodic on that step
         self._swap_faces = wall_swaps.swap_faces(self.face_kind, self.face_value, shape)
-        self._swaps = wall_swaps.swap_pairs(shape, self._ci, self._opp, self._swap_faces, self.face_kind)
+        self._swaps = wall_swaps.swap_runs(
+            wall_swaps.swap_pairs(shape, self._ci, self._opp, self._swap_faces, self.face_kind))
         self._buf, self._f = _population_array(self.vs.Q, shape, self.dtype)
         self._g = tuple(self._f[a] for a in range(self.vs.Q))  # disjoint slices for the row kernels
         self._gen = importlib.import_module(f"solver.lbm._generated.aa_{stencil.lower()}")

@@ -86,12 +86,30 @@ def swap_pairs(shape, c: np.ndarray, opp: np.ndarray, swapped: np.ndarray,
     return np.ascontiguousarray(np.concatenate(rows), dtype=np.int64)
 
 
+def swap_runs(pairs: np.ndarray) -> np.ndarray:
+    """int64 (R, 9): the pairs as runs (a, x, y, z, abar, x', y', z', n) of n pairs consecutive in z on
+    both sides (the x and y faces' pairs come in runs of ~nz: the swap reads a run's slots as two
+    contiguous blocks instead of eight indices a pair; 30 x 30 x 71 column: 0.115 ms a swap by pairs)."""
+    if not len(pairs):
+        return np.zeros((0, 9), np.int64)
+    d = np.diff(pairs, axis=0)
+    step = np.array([0, 0, 0, 1, 0, 0, 0, 1])
+    new = np.concatenate([[True], np.any(d != step, axis=1)])
+    starts = np.flatnonzero(new)
+    n = np.diff(np.append(starts, len(pairs)))
+    return np.ascontiguousarray(np.column_stack([pairs[starts], n]), dtype=np.int64)
+
+
 @njit(**ENTRY_OPTIONS)
-def swap_slots(f, pairs):
-    """Exchange the populations of each slot pair (an involution: the same call undoes it)."""
-    for p in range(pairs.shape[0]):
-        a, x, y, z = pairs[p, 0], pairs[p, 1], pairs[p, 2], pairs[p, 3]
-        b, xb, yb, zb = pairs[p, 4], pairs[p, 5], pairs[p, 6], pairs[p, 7]
-        t = f[a, x, y, z]
-        f[a, x, y, z] = f[b, xb, yb, zb]
-        f[b, xb, yb, zb] = t
+def swap_slots(f, runs):
+    """Exchange the populations of each slot pair of the runs (an involution: the same call undoes
+    it)."""
+    for r in range(runs.shape[0]):
+        a, x, y, z = runs[r, 0], runs[r, 1], runs[r, 2], runs[r, 3]
+        b, xb, yb, zb = runs[r, 4], runs[r, 5], runs[r, 6], runs[r, 7]
+        fa = f[a, x, y]
+        fb = f[b, xb, yb]
+        for k in range(runs[r, 8]):
+            t = fa[z + k]
+            fa[z + k] = fb[zb + k]
+            fb[zb + k] = t

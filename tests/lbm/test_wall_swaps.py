@@ -8,7 +8,7 @@ test_kernel_matches_reference.py (face sets "column", "walls_z", "resting_box").
 import numpy as np
 import pytest
 
-from solver.lbm import Fluid
+from solver.lbm import Fluid, wall_swaps
 
 W0 = ("wall", (0.0, 0.0, 0.0))
 P = ("pressure", 1.0)
@@ -43,7 +43,15 @@ def test_pairs_are_disjoint_and_cover_every_crossing_link(stencil):
     pairs its periodic slot (a, wrap(X + c_a)) with its bounce-back slot (abar, X)."""
     shape = (5, 4, 6)
     fl = Fluid(shape, stencil=stencil, faces={f: W0 for f in ("x-", "x+", "y-", "y+", "z-", "z+")})
-    pairs = fl._swaps
+    pairs = wall_swaps.swap_pairs(shape, fl._ci, fl._opp, fl._swap_faces, fl.face_kind)
+    # the runs the step swaps expand to exactly these pairs
+    runs = fl._swaps
+    k = np.arange(runs[:, 8].max())[None, :]
+    keep = (k < runs[:, 8:9]).ravel()
+    exp = np.repeat(runs[:, :8], runs[:, 8].max(), axis=0)
+    exp[:, 3] += np.tile(k, (len(runs), 1)).ravel()
+    exp[:, 7] += np.tile(k, (len(runs), 1)).ravel()
+    np.testing.assert_array_equal(exp[keep], pairs)
     slots = np.concatenate([pairs[:, :4], pairs[:, 4:]])
     assert len(np.unique(slots, axis=0)) == len(slots)
     got = {tuple(p[:4]): tuple(p[4:]) for p in pairs} | {tuple(p[4:]): tuple(p[:4]) for p in pairs}
