@@ -581,6 +581,8 @@ def _driver(vs: VelocitySet) -> list[str]:
         "        # compile each row kernel again for that signature",
         "        x = np.int64(xu)",
         "        base = x * npl",
+        # two copy loops, not one with a branch on ``bodies`` inside: the merged loop made the packed
+        # bed's fused step 2.5 % slower (one process, alternating; session 18)
         "        if has_solid and not bodies:  # the plane's slots into the buffers (the population dtype)",
         "            for gs in range(plane_offs[x], plane_offs[x + 1]):",
         "                cl = np.uintp(slot_cell[gs] - base)  # unsigned: no negative-index wrap",
