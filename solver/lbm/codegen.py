@@ -30,6 +30,8 @@ Functions in each module (x, y: the row; z in [1, nz - 1): the row's bulk; in-pl
   psm.py on plane buffers (weight B, solid velocity, exchanged momentum per cell) that the driver
   fills from the plane's slots in slot order (psm.PSMField) and empties back after the collision;
   ``ntf`` = 1 adds the Noble-Torczynski bounce-back of the non-equilibrium part, 0 is the paper's.
+  Its plain segments (no solid cell) take the forced closed-form body if the lattice is forced
+  (``frc``), else ``row_aa``'s unforced body.
 * ``aa_step(x0, x1, f, g.., ...)``: the driver, one AA step of the planes x0 <= x < x1, serial and
   without the GIL; ``fluid.run_slabs`` runs its slabs on threads.
 
@@ -299,14 +301,14 @@ def _row(vs: VelocitySet) -> list[str]:
 
 def _plane_mix(vs: VelocitySet) -> list[str]:
     """The bulk rows y0 <= y < y1 of plane x, each cut into segments (CSR ``seg_ptr`` per row):
-    ``seg_psm[s]`` picks the PSM body or the plain (forced) one for cells ``seg_lo[s] <= z < seg_hi[s]``
+    ``seg_psm[s]`` picks the PSM body or a plain one (forced if ``frc``) for cells ``seg_lo[s] <= z < seg_hi[s]``
     of its row, with the z neighbours at the segment's offsets ``seg_zmo[s]``, ``seg_zpo[s]``
     (_z_indices); both AA parities (``s`` as in ``row_aa``). One call per plane: a call passes 2Q array
     structs and reloads the constants (~150 ns), which neither short runs of solid cells nor rows of
     ~50 cells can afford one call each. The PSM buffers are flat per plane, cell (y, z) at ``y nz + z``."""
     g, extra = _header(vs, True)
     L = ["@njit(**ROW_OPTIONS)",
-         f"def plane_mix({g}, x, y0, y1, seg_ptr, seg_lo, seg_hi, seg_psm, seg_zmo, seg_zpo, s, prm{extra}):",
+         f"def plane_mix({g}, x, y0, y1, seg_ptr, seg_lo, seg_hi, seg_psm, seg_zmo, seg_zpo, s, frc, prm{extra}):",
          '    """AA step of the bulk rows of plane x by segments (codegen._plane_mix)."""']
     L += _consts(vs, "    ")
     # the force in the PSM exchange (_closed_body): (1 - n/2) F
@@ -321,17 +323,23 @@ def _plane_mix(vs: VelocitySet) -> list[str]:
     L.append("        yoff = y * nz")
     L.append("        for sg in range(seg_ptr[y], seg_ptr[y + 1]):")
     taken = set(re.findall(r"[A-Za-z_]\w*", "\n".join(L)))  # the arguments, constants, row indices
-    for branch, psm in (("if seg_psm[sg]:", True), ("else:", False)):
+    # three bodies: PSM, plain forced (closed form with B = 0) and plain unforced (row_aa's): on an
+    # unforced lattice the plain segments of a PSM plane cost what row_aa's cells cost (the forced
+    # closed form took 8 % more of the PSM bench's slab step, 120^3, 1 thread, measured)
+    for branch, kind in (("if seg_psm[sg]:", "psm"), ("elif frc:", "forced"), ("else:", "plain")):
         L.append(f"            {branch}")
         B = ["                zmo = seg_zmo[sg]",
              "                zpo = seg_zpo[sg]",
              "                for z in range(seg_lo[sg], seg_hi[sg]):"]
         ind = "                    "
         B += _z_indices(ind)
-        if psm:
+        if kind == "psm":
             B.append(f"{ind}zb = np.uintp(yoff + z)")
         B += [ind + x for x in loads]
-        B += _closed_body(vs, ind, psm, stores=stores)
+        if kind == "plain":
+            B += _body(vs, ind, stores=stores)
+        else:
+            B += _closed_body(vs, ind, kind == "psm", stores=stores)
         L += _single_assignment(B, taken)
     return L
 
@@ -684,7 +692,7 @@ def _driver(vs: VelocitySet) -> list[str]:
         *_general_line("                "),
         "        if has_solid or forced:",
         "            y0 = np.int64(0)",
-        f"            plane_mix({g}, x, y0, ny, seg_ptr, seg_lo, seg_hi, seg_psm, seg_zmo, seg_zpo, sp, kp,",
+        f"            plane_mix({g}, x, y0, ny, seg_ptr, seg_lo, seg_hi, seg_psm, seg_zmo, seg_zpo, sp, forced, kp,",
         f"                      {psm})",
         "        if has_solid and not bodies:  # the plane's exchange back to its slots",
         "            for gs in range(plane_offs[x], plane_offs[x + 1]):",

@@ -89,8 +89,8 @@ def test_bulk_loop_vectorises_without_promotion(name, dtype):
 
 @pytest.mark.skipif(not NOALIAS, reason="this Numba has no noalias flag: kernels run unvectorised")
 def test_psm_loop_vectorises():
-    """The plane kernel by segments (codegen._plane_mix): both its PSM and its plain z loop vectorise,
-    in float32."""
+    """The plane kernel by segments (codegen._plane_mix): its three z loops (PSM, plain forced, plain
+    unforced) vectorise, in float32."""
     src = codegen.generate(D3Q15)
     tree = ast.parse(src)
     fn = next(n for n in tree.body if isinstance(n, ast.FunctionDef) and n.name == "plane_mix")
@@ -105,10 +105,10 @@ def test_psm_loop_vectorises():
     seg_psm = np.array([True, False])
     seg_zmo, seg_zpo = np.array([-1, -1]), np.array([1, 1])
     prm = codegen.make_prm(D3Q15, 1.6, 1.6, (0, 0, 0), np.float32)
-    kern(*g, 1, 0, 3, seg_ptr, seg_lo, seg_hi, seg_psm, seg_zmo, seg_zpo, 1, prm, *row, np.float32(1))
+    kern(*g, 1, 0, 3, seg_ptr, seg_lo, seg_hi, seg_psm, seg_zmo, seg_zpo, 1, True, prm, *row, np.float32(1))
     ir = kern.inspect_llvm(kern.signatures[0])
     assert re.search(r"<\d+ x float>", ir) and "fpext" not in ir
-    assert len(re.findall(r"^vector\.body\d*:", ir, re.M)) >= 2, "one of the two z loops did not vectorise"
+    assert len(re.findall(r"^vector\.body\d*:", ir, re.M)) >= 3, "one of the three z loops did not vectorise"
 
 
 @pytest.mark.parametrize("precision", ["float32", "float64"])

@@ -160,7 +160,7 @@ def row_aa(g0, g1, g2, g3, g4, g5, g6, g7, g8, g9, g10, g11, g12, g13, g14, x, y
 
 
 @njit(**ROW_OPTIONS)
-def plane_mix(g0, g1, g2, g3, g4, g5, g6, g7, g8, g9, g10, g11, g12, g13, g14, x, y0, y1, seg_ptr, seg_lo, seg_hi, seg_psm, seg_zmo, seg_zpo, s, prm, bw, sx, sy, sz, ntf):
+def plane_mix(g0, g1, g2, g3, g4, g5, g6, g7, g8, g9, g10, g11, g12, g13, g14, x, y0, y1, seg_ptr, seg_lo, seg_hi, seg_psm, seg_zmo, seg_zpo, s, frc, prm, bw, sx, sy, sz, ntf):
     """AA step of the bulk rows of plane x by segments (codegen._plane_mix)."""
     omega_p = prm[0]
     omega_m = prm[1]
@@ -330,7 +330,7 @@ def plane_mix(g0, g1, g2, g3, g4, g5, g6, g7, g8, g9, g10, g11, g12, g13, g14, x
                     sx[zb] = ub * (jx + eFx - rho * vx)
                     sy[zb] = ub * (jy + eFy - rho * vy)
                     sz[zb] = ub * (jz + eFz - rho * vz)
-            else:
+            elif frc:
                 zmo_1 = seg_zmo[sg]
                 zpo_1 = seg_zpo[sg]
                 for z_1 in range(seg_lo[sg], seg_hi[sg]):
@@ -448,6 +448,114 @@ def plane_mix(g0, g1, g2, g3, g4, g5, g6, g7, g8, g9, g10, g11, g12, g13, g14, x
                     p14_1 = P13_1 - M13_1
                     g14[xp, ym, zm_1] = p13_1
                     g13[xm, yp, zp_1] = p14_1
+            else:
+                zmo_2 = seg_zmo[sg]
+                zpo_2 = seg_zpo[sg]
+                for z_2 in range(seg_lo[sg], seg_hi[sg]):
+                    zc_2 = np.uintp(z_2)  # unsigned: no negative-index wrap, the loop vectorises
+                    zm_2 = np.uintp(z_2 + zmo_2)
+                    zp_2 = np.uintp(z_2 + zpo_2)
+                    f0_2 = g0[x, y, zc_2]
+                    f1_2 = g1[xp, y, zc_2]
+                    f2_2 = g2[xm, y, zc_2]
+                    f3_2 = g3[x, yp, zc_2]
+                    f4_2 = g4[x, ym, zc_2]
+                    f5_2 = g5[x, y, zp_2]
+                    f6_2 = g6[x, y, zm_2]
+                    f7_2 = g7[xp, yp, zp_2]
+                    f8_2 = g8[xm, ym, zm_2]
+                    f9_2 = g9[xp, yp, zm_2]
+                    f10_2 = g10[xm, ym, zp_2]
+                    f11_2 = g11[xp, ym, zp_2]
+                    f12_2 = g12[xm, yp, zm_2]
+                    f13_2 = g13[xm, yp, zp_2]
+                    f14_2 = g14[xp, ym, zm_2]
+                    s1_2 = f1_2 + f2_2
+                    d1_2 = f1_2 - f2_2
+                    s3_2 = f3_2 + f4_2
+                    d3_2 = f3_2 - f4_2
+                    s5_2 = f5_2 + f6_2
+                    d5_2 = f5_2 - f6_2
+                    s7_2 = f7_2 + f8_2
+                    d7_2 = f7_2 - f8_2
+                    s9_2 = f9_2 + f10_2
+                    d9_2 = f9_2 - f10_2
+                    s11_2 = f11_2 + f12_2
+                    d11_2 = f11_2 - f12_2
+                    s13_2 = f13_2 + f14_2
+                    d13_2 = f13_2 - f14_2
+                    rho_2 = (((f0_2 + s1_2) + (s3_2 + s5_2)) + ((s7_2 + s9_2) + (s11_2 + s13_2)))
+                    jx_2 = d1_2 + d7_2 + d9_2 + d11_2 - d13_2
+                    jy_2 = d3_2 + d7_2 + d9_2 - d11_2 + d13_2
+                    jz_2 = d5_2 + d7_2 - d9_2 + d11_2 + d13_2
+                    inv_2 = one / rho_2
+                    ux_2 = jx_2 * inv_2
+                    uy_2 = jy_2 * inv_2
+                    uz_2 = jz_2 * inv_2
+                    usq = k1_5 * (ux_2 * ux_2 + uy_2 * uy_2 + uz_2 * uz_2)
+                    rw0_2 = w0 * rho_2
+                    bs0 = rw0_2 - rw0_2 * usq
+                    r45_0 = k4_5 * rw0_2
+                    r3_0 = three * rw0_2
+                    rw1_2 = w1 * rho_2
+                    bs1 = rw1_2 - rw1_2 * usq
+                    r45_1_2 = k4_5 * rw1_2
+                    r3_1_2 = three * rw1_2
+                    rw2_2 = w2 * rho_2
+                    bs2 = rw2_2 - rw2_2 * usq
+                    r45_2_2 = k4_5 * rw2_2
+                    r3_2_2 = three * rw2_2
+                    p0_2 = f0_2 - omega_p * (f0_2 - bs0)
+                    g0[x, y, zc_2] = p0_2
+                    eu1 = ux_2
+                    P1_2 = cp * s1_2 + omega_p * (bs1 + r45_1_2 * eu1 * eu1)
+                    M1_2 = cm * d1_2 + omega_m * (r3_1_2 * eu1)
+                    p1_2 = P1_2 + M1_2
+                    p2_2 = P1_2 - M1_2
+                    g2[xm, y, zc_2] = p1_2
+                    g1[xp, y, zc_2] = p2_2
+                    eu3 = uy_2
+                    P3_2 = cp * s3_2 + omega_p * (bs1 + r45_1_2 * eu3 * eu3)
+                    M3_2 = cm * d3_2 + omega_m * (r3_1_2 * eu3)
+                    p3_2 = P3_2 + M3_2
+                    p4_2 = P3_2 - M3_2
+                    g4[x, ym, zc_2] = p3_2
+                    g3[x, yp, zc_2] = p4_2
+                    eu5 = uz_2
+                    P5_2 = cp * s5_2 + omega_p * (bs1 + r45_1_2 * eu5 * eu5)
+                    M5_2 = cm * d5_2 + omega_m * (r3_1_2 * eu5)
+                    p5_2 = P5_2 + M5_2
+                    p6_2 = P5_2 - M5_2
+                    g6[x, y, zm_2] = p5_2
+                    g5[x, y, zp_2] = p6_2
+                    eu7 = ux_2 + uy_2 + uz_2
+                    P7_2 = cp * s7_2 + omega_p * (bs2 + r45_2_2 * eu7 * eu7)
+                    M7_2 = cm * d7_2 + omega_m * (r3_2_2 * eu7)
+                    p7_2 = P7_2 + M7_2
+                    p8_2 = P7_2 - M7_2
+                    g8[xm, ym, zm_2] = p7_2
+                    g7[xp, yp, zp_2] = p8_2
+                    eu9 = ux_2 + uy_2 - uz_2
+                    P9_2 = cp * s9_2 + omega_p * (bs2 + r45_2_2 * eu9 * eu9)
+                    M9_2 = cm * d9_2 + omega_m * (r3_2_2 * eu9)
+                    p9_2 = P9_2 + M9_2
+                    p10_2 = P9_2 - M9_2
+                    g10[xm, ym, zp_2] = p9_2
+                    g9[xp, yp, zm_2] = p10_2
+                    eu11 = ux_2 - uy_2 + uz_2
+                    P11_2 = cp * s11_2 + omega_p * (bs2 + r45_2_2 * eu11 * eu11)
+                    M11_2 = cm * d11_2 + omega_m * (r3_2_2 * eu11)
+                    p11_2 = P11_2 + M11_2
+                    p12_2 = P11_2 - M11_2
+                    g12[xm, yp, zm_2] = p11_2
+                    g11[xp, ym, zp_2] = p12_2
+                    eu13 = -ux_2 + uy_2 + uz_2
+                    P13_2 = cp * s13_2 + omega_p * (bs2 + r45_2_2 * eu13 * eu13)
+                    M13_2 = cm * d13_2 + omega_m * (r3_2_2 * eu13)
+                    p13_2 = P13_2 + M13_2
+                    p14_2 = P13_2 - M13_2
+                    g14[xp, ym, zm_2] = p13_2
+                    g13[xm, yp, zp_2] = p14_2
 
 
 @njit(**ENTRY_OPTIONS)
@@ -707,7 +815,7 @@ def aa_step(x0, x1, f, g0, g1, g2, g3, g4, g5, g6, g7, g8, g9, g10, g11, g12, g1
                 _scatter_line(f, x, ysb, ze, parity, ci, opp, face_kind, outl)
         if has_solid or forced:
             y0 = np.int64(0)
-            plane_mix(g0, g1, g2, g3, g4, g5, g6, g7, g8, g9, g10, g11, g12, g13, g14, x, y0, ny, seg_ptr, seg_lo, seg_hi, seg_psm, seg_zmo, seg_zpo, sp, kp,
+            plane_mix(g0, g1, g2, g3, g4, g5, g6, g7, g8, g9, g10, g11, g12, g13, g14, x, y0, ny, seg_ptr, seg_lo, seg_hi, seg_psm, seg_zmo, seg_zpo, sp, forced, kp,
                       bw, sx, sy, sz, ntf)
         if has_solid and not bodies:  # the plane's exchange back to its slots
             for gs in range(plane_offs[x], plane_offs[x + 1]):
