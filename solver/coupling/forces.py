@@ -118,8 +118,8 @@ def hydrodynamic_loads(solid: SolidList, exchange: np.ndarray) -> tuple[np.ndarr
 def entry_loads(solid: SolidList, part6: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Force and torque (N, 3) on each particle, lattice units, from the per-entry loads ``part6``
     (E, 6) that an LBM step with the rigid bodies attached filled (``solver.lbm.psm.PSMField.attach_bodies``:
-    the first pass of :func:`hydrodynamic_loads`, fused into the step); the same sums in the same
-    order as :func:`hydrodynamic_loads` of that step's exchange."""
+    the first pass of :func:`hydrodynamic_loads`, fused into the step, its sums per vector lane:
+    equal to :func:`hydrodynamic_loads` of that step's exchange to round-off)."""
     ne = solid.ent_p.shape[0]
     if part6.shape != (ne, 6) or part6.dtype != np.float64:
         raise ValueError(f"part6 {part6.dtype} {part6.shape} != float64 ({ne}, 6) entries of the solid list")

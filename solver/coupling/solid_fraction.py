@@ -328,8 +328,8 @@ def _update_velocity(x, v, w, ptr, ent_p, ent_ii, ent_off, ent_n, plane_offs, pa
     with ``u_p(x) = v_p + omega_p x (x - x_p)`` at the mapped centres ``x`` and the shares ``w_pc``.
     Parallel over x-planes: plane i's entries write only plane i's slots (no races, any thread count
     gives the same sums). The coupled step does these sums inside the LBM step instead (generated
-    ``aa_step`` with rigid bodies, codegen._body_velocity), in the same order and without fastmath, so
-    that the two agree bit for bit (tests/coupling/test_dense_field.py).
+    ``aa_step`` with rigid bodies, kernels.body_velocity_plane), in the same order and without fastmath,
+    so that the two agree bit for bit (tests/coupling/test_dense_field.py).
 
     On one entry (particle p, plane ii) u_p is affine in the pair's cell indices (j, k): with
     ``x_c - x_p = (cx, j + y0, k + z0)``, ``u_p = a + (wy k - wz j, -wx k, wx j)`` and ``a`` once per

@@ -10,8 +10,9 @@ Order of operations of one LBM step ``n -> n + 1`` (lattice time step ``dt``):
    there from the particles' velocities and spins on the map's (particle, cell) pairs, collides,
    and sums each (particle, plane) entry's force and torque from the momentum exchange E (fluid ->
    solid) still in cache -- the u_s refresh and the first pass of the force sum fused into the step
-   (the same sums in the same order as ``SolidMapper.update_velocity`` and
-   ``forces.hydrodynamic_loads``, tests/coupling/test_dense_field.py);
+   (u_s the sums of ``SolidMapper.update_velocity`` in its order, bit for bit; the loads those of
+   ``forces.hydrodynamic_loads`` summed per vector lane, equal to round-off;
+   tests/coupling/test_dense_field.py);
 3. **sum forces**: F_p, T_p from the entries' loads (:func:`solver.coupling.forces.entry_loads`), in
    SI; with
    ``force_averaging`` the loads applied are the mean of this step's and the previous step's,

@@ -36,5 +36,9 @@ CALLEE_OPTIONS = dict(cache=True, no_cpython_wrapper=True, no_cfunc_wrapper=True
 # the entry points, called from Python threads (fluid.run_slabs) without the GIL
 ENTRY_OPTIONS = dict(cache=True, nogil=True, no_cfunc_wrapper=True)
 ROW_OPTIONS = dict(CALLEE_OPTIONS, fastmath=FASTMATH, error_model="numpy", nogil=True)
+# the rigid-body passes (kernels.body_velocity_plane, body_loads_plane): no fastmath (u_s the same bits
+# as the coupling's standalone kernel), noalias so that a run's fixed-width lanes vectorise
+EXACT_OPTIONS = dict(CALLEE_OPTIONS, error_model="numpy", nogil=True)
 if NOALIAS:
     ROW_OPTIONS["noalias"] = True
+    EXACT_OPTIONS["noalias"] = True

@@ -422,60 +422,16 @@ def _general_line(ind: str) -> list[str]:
             f"{ind}_scatter_line(f, x, ysb, ze, parity, ci, opp, face_kind, outl)"]
 
 
-def _entry_head(ind: str) -> list[str]:
-    """An entry e = (particle p, unwrapped plane ent_ii[e]) of plane x: the offset of its cells from the
-    particle's mapped centre is x_c - x_p = (ecx, j + ey0, k + ez0) (solid_fraction.SolidList)."""
-    return [f"{ind}for e in range(eptr[x], eptr[x + 1]):",
-            f"{ind}    p = ent_p[e]",
-            f"{ind}    ecx = ent_ii[e] + 0.5 - bx[p, 0]",
-            f"{ind}    ey0 = 0.5 - bx[p, 1]",
-            f"{ind}    ez0 = 0.5 - bx[p, 2]"]
-
-
 def _body_velocity(ind: str) -> list[str]:
     """u_s of the plane's slots from the rigid motion of its entries' particles, into the plane buffers
-    (zeroed at the slots before): solid_fraction._update_velocity, the same sums in the same order."""
-    return [*_entry_head(ind),
-            f"{ind}    wx, wy, wz = bom[p, 0], bom[p, 1], bom[p, 2]",
-            f"{ind}    ax = bv[p, 0] + wy * ez0 - wz * ey0",
-            f"{ind}    ay = bv[p, 1] + wz * ecx - wx * ez0",
-            f"{ind}    az = bv[p, 2] + wx * ey0 - wy * ecx",
-            f"{ind}    for q in range(ent_off[e], ent_off[e] + ent_n[e]):",
-            f"{ind}        cl = np.uintp(slot_cell[pair_slot[q]] - base)",
-            f"{ind}        wt = pair_w[q]",
-            f"{ind}        jj = np.float64(pair_j[q])",
-            f"{ind}        kk = np.float64(pair_k[q])",
-            f"{ind}        sx[cl] += wt * (ax + wy * kk - wz * jj)",
-            f"{ind}        sy[cl] += wt * (ay - wx * kk)",
-            f"{ind}        sz[cl] += wt * (az + wx * jj)"]
+    (zeroed at the slots before): kernels.body_velocity_plane, one call per plane."""
+    return [f"{ind}body_velocity_plane(sx, sy, sz, eptr[x], eptr[x + 1], ent_p, ent_ii, ent_r, rmeta, rw, bx, bv, bom)"]
 
 
 def _body_loads(ind: str) -> list[str]:
     """Each entry's force and torque from its pairs' exchange in the plane buffers, into part6[e]:
-    forces._loads's first pass, the same sums in the same order."""
-    return [*_entry_head(ind),
-            f"{ind}    fx = fy = fz = 0.0",
-            f"{ind}    tx = ty = tz = 0.0",
-            f"{ind}    for q in range(ent_off[e], ent_off[e] + ent_n[e]):",
-            f"{ind}        cl = np.uintp(slot_cell[pair_slot[q]] - base)",
-            f"{ind}        wgt = pair_w[q]",
-            f"{ind}        jj = np.float64(pair_j[q])",
-            f"{ind}        kk = np.float64(pair_k[q])",
-            f"{ind}        gx = wgt * sx[cl]",
-            f"{ind}        gy = wgt * sy[cl]",
-            f"{ind}        gz = wgt * sz[cl]",
-            f"{ind}        fx += gx",
-            f"{ind}        fy += gy",
-            f"{ind}        fz += gz",
-            f"{ind}        tx += jj * gz - kk * gy  # (0, j, k) x w E",
-            f"{ind}        ty += kk * gx",
-            f"{ind}        tz -= jj * gx",
-            f"{ind}    part6[e, 0] = fx",
-            f"{ind}    part6[e, 1] = fy",
-            f"{ind}    part6[e, 2] = fz",
-            f"{ind}    part6[e, 3] = tx + ey0 * fz - ez0 * fy  # + (ecx, ey0, ez0) x F",
-            f"{ind}    part6[e, 4] = ty + ez0 * fx - ecx * fz",
-            f"{ind}    part6[e, 5] = tz + ecx * fy - ey0 * fx"]
+    kernels.body_loads_plane, one call per plane."""
+    return [f"{ind}body_loads_plane(sx, sy, sz, eptr[x], eptr[x + 1], ent_p, ent_ii, ent_r, rmeta, rw, bx, part6, acc)"]
 
 
 def _driver(vs: VelocitySet) -> list[str]:
@@ -500,8 +456,7 @@ def _driver(vs: VelocitySet) -> list[str]:
         "@njit(**ENTRY_OPTIONS)",
         f"def aa_step(x0, x1, f, {g}, parity, prm, prm_odd, forced, ci, c, w, opp, kprm, face_kind,",
         "            face_val, swapped, has_solid, solid_index, plane_offs, slot_cell, wslot, us_slot,",
-        "            ex_slot, nt, ntf, bodies, bx, bv, bom, eptr, ent_p, ent_ii, ent_off, ent_n, pair_slot,",
-        "            pair_w, pair_j, pair_k, part6):",
+        "            ex_slot, nt, ntf, bodies, bx, bv, bom, eptr, ent_p, ent_ii, ent_r, rmeta, rw, part6):",
         '    """One in-place AA step (parity 0 even, 1 odd) of the planes x0 <= x < x1 of the lattice.',
         "    Serial and without the GIL: fluid.run_slabs runs contiguous slabs of planes on threads (each",
         "    plane reads exactly the memory it writes, so any split is race-free and gives the same bits).",
@@ -523,6 +478,9 @@ def _driver(vs: VelocitySet) -> list[str]:
         "    and the exchange is not written back: each (particle, plane) entry sums its pairs' force and",
         "    torque into part6 instead (solid_fraction._update_velocity and forces._loads, fused into the",
         "    plane loop: their two passes over the slot arrays are gone, the plane buffers stay in cache).",
+        "    The pairs come as runs (psm.body_runs: up to LANES consecutive cells of a row, padded with",
+        "    share 0 to LANES), so both passes are fixed-width vector loops (kernels.body_velocity_plane,",
+        "    body_loads_plane, one call per plane).",
         '    """',
         "    Q, nx, ny, nz = f.shape",
         "    dt = f.dtype",
@@ -564,9 +522,13 @@ def _driver(vs: VelocitySet) -> list[str]:
         "    # read). B is zero at every cell but the plane's slots (each plane zeroes its own after it),",
         "    # so a fluid cell of a PSM segment blends with B = 0; its u_s is finite there. A cell's",
         "    # exchange is written over its u_s (read before it in the same cell): four buffers, not seven",
-        "    # (in cache more often: at 200^2 cells a plane, 640 KB against 1.1 MB)",
+        "    # (in cache more often: at 200^2 cells a plane, 640 KB against 1.1 MB). LANES cells past the",
+        "    # plane: the rigid bodies' runs are LANES wide (padded lanes of a run at the plane's last",
+        "    # cells read and add zero there)",
         "    npl = ny * nz if has_solid else 1",
-        "    bw, sx, sy, sz = np.zeros(npl, dt), np.zeros(npl, dt), np.zeros(npl, dt), np.zeros(npl, dt)",
+        "    nb = npl + LANES",
+        "    bw, sx, sy, sz = np.zeros(nb, dt), np.zeros(nb, dt), np.zeros(nb, dt), np.zeros(nb, dt)",
+        "    acc = np.empty((6, LANES))  # the bodies' load pass: per-lane sums",
         "    # which cells of the plane hold a slot, one bit each (cell y nz + z at bit (y nz + z) % 64 of",
         "    # word (y nz + z) // 64; set from the slots, cleared after the plane): the segments are cut",
         "    # from it at a cost per chunk, not per cell, and solid_index is not streamed from memory",
@@ -734,7 +696,7 @@ def generate(vs: VelocitySet) -> str:
          "from solver.lbm._numba_noalias import ENTRY_OPTIONS, ROW_OPTIONS",
          "from solver.lbm.kernels import (_collide_row, _gather_line, _gather_row, _moments_row,",
          "                                _psm_row, _reflect, _reflect_line, _scatter_line, _scatter_row,",
-         "                                bulk_row)", "",
+         "                                LANES, body_loads_plane, body_velocity_plane, bulk_row)", "",
          f"Q = {vs.Q}", f"PRM = {prm_layout(vs)!r}",
          "CHUNK = 8  # PSM/plain segments are whole chunks of CHUNK cells (the vector width, measured)", ""]
     # a forced lattice without solid runs the plane kernels' plain (forced) body: separate forced row

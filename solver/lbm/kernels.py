@@ -50,7 +50,9 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from solver.lbm._numba_noalias import CALLEE_OPTIONS, ENTRY_OPTIONS, ROW_OPTIONS
+from solver.lbm._numba_noalias import CALLEE_OPTIONS, ENTRY_OPTIONS, EXACT_OPTIONS, ROW_OPTIONS
+
+LANES = 8  # pairs per run of the rigid-body passes (psm.body_runs pads every run to it)
 
 PRM = ("omega_p", "omega_m", "Fx", "Fy", "Fz", "g_p", "g_m", "zero", "one", "half", "three", "p4_5", "p1_5",
        "nine", "two", "six")
@@ -552,6 +554,94 @@ def _reflect_line(buf, out, x, ys, z, shape, ci, c, w, opp, face_kind, face_val,
                 _reflect_cells(buf, out, a, opp[a], j0, j, k0, f0, c, w, face_val, prm, rho, ux, uy, uz, usq,
                                pofd)
             j0, k0, f0 = j, k1, f1
+
+
+@njit(**EXACT_OPTIONS)
+def body_velocity_plane(sx, sy, sz, e0, e1, ent_p, ent_ii, ent_r, meta, rw, bx, bv, bom):
+    """u_s of a plane's slots from the rigid motion of its entries e0 <= e < e1, added into the plane
+    buffers (zeroed at the slots before; psm.body_runs: run r on the cells meta[r, 0] + t, shares
+    rw[r, t], padded lanes share 0 and add an exact zero): u_s,c = sum_p w_pc (v_p + omega_p x (x_c -
+    x_p)). With x_c - x_p = (cx, j + y0, k + z0) on an entry, u_p = a + (wy k - wz j, -wx k, wx j) and a
+    once per entry: per pair the sums of solid_fraction._update_velocity, in its order (no fastmath:
+    the same bits). A run is LANES wide: its lane loop vectorises with no remainder (runs of the
+    pairs' own lengths, ~6 on the coupled bench's bed, spent their time in loop overhead). The lane
+    count is read from ``rw``'s shape, not the constant: with a constant trip count LLVM unrolls the
+    loop fully before the loop vectoriser sees it, and the unrolled lanes stay scalar (0.50 against
+    0.13-0.21 ms for the bed's 34 000 runs on one core, measured)."""
+    lanes = rw.shape[1]
+    for e in range(e0, e1):
+        p = ent_p[e]
+        ecx = ent_ii[e] + 0.5 - bx[p, 0]
+        ey0 = 0.5 - bx[p, 1]
+        ez0 = 0.5 - bx[p, 2]
+        wx, wy, wz = bom[p, 0], bom[p, 1], bom[p, 2]
+        ax = bv[p, 0] + wy * ez0 - wz * ey0
+        ay = bv[p, 1] + wz * ecx - wx * ez0
+        az = bv[p, 2] + wx * ey0 - wy * ecx
+        for r in range(ent_r[e], ent_r[e + 1]):
+            cl0 = np.uintp(meta[r, 0])
+            jj = np.float64(meta[r, 1])
+            k0 = np.float64(meta[r, 2])
+            for t in range(lanes):
+                cl = cl0 + np.uintp(t)
+                wt = rw[r, t]
+                kk = k0 + np.float64(t)
+                sx[cl] += wt * (ax + wy * kk - wz * jj)
+                sy[cl] += wt * (ay - wx * kk)
+                sz[cl] += wt * (az + wx * jj)
+
+
+@njit(**EXACT_OPTIONS)
+def body_loads_plane(sx, sy, sz, e0, e1, ent_p, ent_ii, ent_r, meta, rw, bx, part6, acc):
+    """Each entry's force and torque (about the mapped centre) from the exchange E in the plane buffers,
+    into part6[e]: F = sum_c w E_c, T = (cx, y0, z0) x F + sum_c (0, j, k) x w E_c (forces._loads's
+    first pass). Summed per lane of the runs (``acc`` (6, LANES) scratch), the lanes then added in a
+    fixed order: vector sums, deterministic for a given map, equal to the pair-by-pair sums of
+    forces.hydrodynamic_loads to round-off (tests/coupling/test_dense_field.py). The lane count from
+    ``rw``'s shape, as in body_velocity_plane (0.56 against 0.20 ms on the bed, one core)."""
+    lanes = rw.shape[1]
+    for e in range(e0, e1):
+        for a in range(6):
+            for t in range(lanes):
+                acc[a, t] = 0.0
+        for r in range(ent_r[e], ent_r[e + 1]):
+            cl0 = np.uintp(meta[r, 0])
+            jj = np.float64(meta[r, 1])
+            k0 = np.float64(meta[r, 2])
+            for t in range(lanes):
+                cl = cl0 + np.uintp(t)
+                wt = rw[r, t]
+                kk = k0 + np.float64(t)
+                gx = wt * sx[cl]
+                gy = wt * sy[cl]
+                gz = wt * sz[cl]
+                acc[0, t] += gx
+                acc[1, t] += gy
+                acc[2, t] += gz
+                acc[3, t] += jj * gz - kk * gy  # (0, j, k) x w E
+                acc[4, t] += kk * gx
+                acc[5, t] -= jj * gx
+        fx, fy, fz = _lane_sum(acc, 0, lanes), _lane_sum(acc, 1, lanes), _lane_sum(acc, 2, lanes)
+        tx, ty, tz = _lane_sum(acc, 3, lanes), _lane_sum(acc, 4, lanes), _lane_sum(acc, 5, lanes)
+        p = ent_p[e]
+        ecx = ent_ii[e] + 0.5 - bx[p, 0]
+        ey0 = 0.5 - bx[p, 1]
+        ez0 = 0.5 - bx[p, 2]
+        part6[e, 0] = fx
+        part6[e, 1] = fy
+        part6[e, 2] = fz
+        part6[e, 3] = tx + ey0 * fz - ez0 * fy  # + (ecx, ey0, ez0) x F
+        part6[e, 4] = ty + ez0 * fx - ecx * fz
+        part6[e, 5] = tz + ecx * fy - ey0 * fx
+
+
+@njit(**EXACT_OPTIONS)
+def _lane_sum(acc, a, lanes):
+    """The lanes of acc[a] added in order (a fixed order: deterministic)."""
+    v = 0.0
+    for t in range(lanes):
+        v += acc[a, t]
+    return v
 
 
 @njit(**CALLEE_OPTIONS)

@@ -33,7 +33,8 @@ rigid spheres, given with the mapper's (particle, cell) pairs and shares, the st
 plane buffers from the particles' velocities and spins and sums each (particle, plane) entry's force
 and torque from the exchange in cache; the slots' u_s and exchange arrays are then neither read nor
 written (the separate u_s refresh and force sum had read the pairs and the slot arrays twice more
-per step: solid_fraction._update_velocity and forces._loads, whose sums it does in the same order).
+per step: solid_fraction._update_velocity, whose sums it does in the same order, and forces._loads,
+whose sums it does per vector lane; the pairs as fixed-width runs, :func:`body_runs`).
 """
 
 from __future__ import annotations
@@ -42,6 +43,8 @@ from dataclasses import dataclass
 
 import numpy as np
 from numba import njit
+
+from solver.lbm.kernels import LANES  # the rigid-body passes' run width
 
 WEIGHTINGS = ("paper", "noble_torczynski")
 U_S_MAX = 0.3  # lattice units: a solid faster than this breaks the low-Mach expansion of f^eq(u_s)
@@ -134,6 +137,61 @@ def plane_order(index: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     return offs, cells, flat[cells].astype(np.int64)
 
 
+
+
+@njit(cache=True)
+def _run_starts(j, k, cl, q, q0) -> bool:
+    """Pair q starts a new run: the first pair of its entry, or not the next cell of the previous pair's
+    row (another row, a z gap, or the periodic wrap of z)."""
+    return q == q0 or not (j[q] == j[q - 1] and k[q] == k[q - 1] + 1 and cl[q] == cl[q - 1] + 1)
+
+
+@njit(cache=True)
+def body_runs(ptr, ent_off, ent_n, pair_slot, pair_w, pair_j, pair_k, slot_cell, npl):
+    """The rigid bodies' pairs as the LBM step reads them: runs of up to LANES consecutive cells of one
+    row of a plane. Entry e's runs are ``ent_r[e] .. ent_r[e + 1]``; run r covers the plane cells
+    ``meta[r, 0] + t`` (y nz + z) at the unwrapped indices ``(meta[r, 1], meta[r, 2] + t)`` with the
+    shares ``w[r, t]``, t < LANES, the lanes past the run's pairs padded with share 0 (so a run is one
+    fixed-width vector: the cells of a row are consecutive, the shares contiguous). Returns (ent_r,
+    meta, w, bad): ``bad`` the first entry whose pair lies outside the entry's plane, else -1."""
+    nx = ptr.shape[0] - 1
+    ne = ent_n.shape[0]
+    cl = np.empty(ent_off[ne - 1] + ent_n[ne - 1] if ne else 0, np.int64)
+    ent_r = np.zeros(ne + 1, np.int64)
+    for i in range(nx):
+        base = i * npl
+        for e in range(ptr[i], ptr[i + 1]):
+            nr, lane = 0, LANES
+            q0 = ent_off[e]
+            for q in range(q0, q0 + ent_n[e]):
+                c = slot_cell[pair_slot[q]] - base
+                if c < 0 or c >= npl:
+                    return ent_r, np.zeros((0, 3), np.int32), np.zeros((0, LANES)), e
+                cl[q] = c
+                if lane == LANES or _run_starts(pair_j, pair_k, cl, q, q0):
+                    nr += 1
+                    lane = 0
+                lane += 1
+            ent_r[e + 1] = nr
+    for e in range(ne):
+        ent_r[e + 1] += ent_r[e]
+    meta = np.empty((ent_r[ne], 3), np.int32)
+    w = np.zeros((ent_r[ne], LANES))
+    for e in range(ne):
+        r, lane = ent_r[e] - 1, LANES
+        q0 = ent_off[e]
+        for q in range(q0, q0 + ent_n[e]):
+            if lane == LANES or _run_starts(pair_j, pair_k, cl, q, q0):
+                r += 1
+                lane = 0
+                meta[r, 0] = cl[q]
+                meta[r, 1] = pair_j[q]
+                meta[r, 2] = pair_k[q]
+            w[r, lane] = pair_w[q]
+            lane += 1
+    return ent_r, meta, w, -1
+
+
 class PSMField:
     """The partially saturated cells as the LBM kernels read them: a slot list ordered by x-plane.
 
@@ -195,7 +253,9 @@ class PSMField:
         (``solver.coupling.solid_fraction.SolidList``: ``ptr`` its entries per x-plane, ``pair_slot``
         into these slots); ``part6`` (E, 6) float64, filled by each step with every entry's force
         and torque on its particle (lattice units, torque about the mapped centre). The slots' u_s
-        and exchange are then unused until :meth:`attach_slots` detaches the bodies."""
+        and exchange are then unused until :meth:`attach_slots` detaches the bodies. The pairs are
+        cut here into the runs the step reads (:func:`body_runs`); a pair whose slot is not in its
+        entry's plane is an error."""
         nx = self.shape[0]
         ne = int(ent_p.shape[0])
         n = int(x.shape[0]) if x.ndim == 2 else -1
@@ -219,7 +279,15 @@ class PSMField:
                                         pair_k.shape[0]) < npairs:
             raise ValueError(f"attach_bodies: the pair arrays hold fewer than the entries' {npairs} pairs "
                              f"(or ent_off fewer than the {ne} entries)")
-        self.bodies = (x, v, w, ptr, ent_p, ent_ii, ent_off, ent_n, pair_slot, pair_w, pair_j, pair_k, part6)
+        npl = self.shape[1] * self.shape[2]
+        if npl >= 2**31 - LANES:
+            raise ValueError(f"attach_bodies: {npl} cells a plane do not fit the runs' int32 cells")
+        ent_r, meta, rw, bad = body_runs(ptr, ent_off, ent_n, pair_slot, pair_w, pair_j, pair_k,
+                                         self.slot_cell, npl)
+        if bad >= 0:
+            raise ValueError(f"attach_bodies: entry {bad} (particle {ent_p[bad]}) has a pair whose slot is "
+                             "not a cell of its plane; attach the mapper's slot list (attach_slots) first")
+        self.bodies = (x, v, w, ptr, ent_p, ent_ii, ent_r, meta, rw, part6)
 
     @property
     def n_slots(self) -> int:

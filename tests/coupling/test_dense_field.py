@@ -6,9 +6,12 @@ u_s in its plane buffers from the particles' velocities and spins on the mapper'
 pairs, its fluid cells blending with B = 0, and sums each entry's force and torque from the exchange
 in cache. That must be exactly the step the compact list gives (``Fluid.step(solid=(index, phi, u_s,
 exchange))``, tested against the NumPy reference in tests/lbm) with u_s refreshed by the mapper's own
-kernel (``SolidMapper.update_velocity``) and the loads summed by ``forces.hydrodynamic_loads``: the
-same sums in the same order, so the same populations and the same loads, bit for bit, also after
-re-maps and u_s refreshes.
+kernel (``SolidMapper.update_velocity``) and the loads summed by ``forces.hydrodynamic_loads``: u_s
+the same sums in the same order, so the same populations bit for bit, also after re-maps and u_s
+refreshes; the loads the same terms summed per vector lane (kernels.body_loads_plane) instead of
+pair by pair, so equal to round-off: a reordered float64 sum of n terms differs by at most
+~n eps sum|terms| (Higham 2002, eq. 4.4), here a few hundred pairs a particle, so 1e-12 of the largest
+load is a bound with room (seen: 2e-16 relative).
 """
 
 from __future__ import annotations
@@ -65,7 +68,7 @@ def test_coupled_field_step_equals_the_solid_list_step_after_remaps(remap, preci
     loads_list = hydrodynamic_loads(s, exchange)
     assert np.abs(loads_list[0]).max() > 0 and np.abs(loads_list[1]).max() > 0
     for a, b in zip(loads_field, loads_list, strict=True):
-        np.testing.assert_array_equal(a, b)
+        np.testing.assert_allclose(a, b, rtol=0, atol=1e-12 * np.abs(b).max())
 
 
 def test_slots_out_of_plane_order_are_refused():
@@ -94,3 +97,45 @@ def test_a_mapper_of_another_dtype_than_the_lattice_is_refused():
         CoupledStep(fl, particles, units, mapper)
     with pytest.raises(ValueError, match="us_dtype=int32"):
         SolidMapper(fl.shape, (True,) * 3, us_dtype=np.int32)
+
+
+def test_body_runs_hold_every_pair_once_on_its_cell():
+    """psm.body_runs: the runs of LANES lanes the step's rigid-body passes read hold each (particle,
+    cell) pair of the map exactly once, at its plane cell, unwrapped indices and share; the padding
+    lanes have share 0. Checked on two spheres sharing cells, one crossing the periodic z wrap."""
+    from solver.lbm.kernels import LANES
+
+    sc = two_spheres()
+    sc["particles"]["spheres"][0]["centre_m"][2] = 0.0  # on the periodic z boundary: runs split there
+    _, _, coupled, _ = build(validate(Scene, sc))
+    s, fd = coupled.solid, coupled.field
+    _, _, _, ptr, ent_p, _, ent_r, meta, rw, _ = fd.bodies
+    nx, ny, nz = fd.shape
+    want, got = [], []
+    for i in range(nx):
+        for e in range(ptr[i], ptr[i + 1]):
+            for q in range(s.ent_off[e], s.ent_off[e] + s.ent_n[e]):
+                cl = int(fd.slot_cell[s.pair_slot[q]] - i * ny * nz)
+                want.append((e, cl, int(s.pair_j[q]), int(s.pair_k[q]), float(s.pair_w[q])))
+            for r in range(ent_r[e], ent_r[e + 1]):
+                n = int(np.count_nonzero(rw[r]))
+                assert n >= 1 and np.all(rw[r, n:] == 0.0)  # real lanes first, then padding
+                got += [(e, int(meta[r, 0]) + t, int(meta[r, 1]), int(meta[r, 2]) + t, float(rw[r, t]))
+                        for t in range(n)]
+                assert int(meta[r, 0]) % nz + n <= nz  # a run never wraps z
+    assert rw.shape[1] == LANES and sorted(got) == sorted(want) and len(got) == len(want)
+    assert len(got) > 0 and ent_r[-1] < len(got)  # runs hold several pairs each
+
+
+def test_a_pair_outside_its_plane_is_refused():
+    """attach_bodies refuses a pair whose slot is not a cell of its entry's plane (the step would
+    write another plane's buffer cells), naming the entry and particle."""
+    _, _, coupled, _ = build(validate(Scene, periodic_free()))
+    s, fd = coupled.solid, coupled.field
+    e = int(np.flatnonzero(s.ent_n)[0])  # the first entry with pairs, on plane i
+    bad = s.pair_slot.copy()
+    i = int(np.searchsorted(s.ptr, e, side="right") - 1)
+    bad[s.ent_off[e]] = s.plane_offs[i + 1] % s.n_slots  # a slot of the next plane
+    with pytest.raises(ValueError, match=f"entry {e} .*not a cell of its plane"):
+        fd.attach_bodies(s.x, coupled._v, coupled._w, s.ptr, s.ent_p, s.ent_ii, s.ent_off, s.ent_n, bad,
+                         s.pair_w, s.pair_j, s.pair_k, coupled._part6[:len(s.ent_p)])
