@@ -301,14 +301,15 @@ def _row(vs: VelocitySet) -> list[str]:
 
 def _plane_mix(vs: VelocitySet) -> list[str]:
     """The bulk rows y0 <= y < y1 of plane x, each cut into segments (CSR ``seg_ptr`` per row):
-    ``seg_psm[s]`` picks the PSM body or a plain one (forced if ``frc``) for cells ``seg_lo[s] <= z < seg_hi[s]``
-    of its row, with the z neighbours at the segment's offsets ``seg_zmo[s]``, ``seg_zpo[s]``
-    (_z_indices); both AA parities (``s`` as in ``row_aa``). One call per plane: a call passes 2Q array
+    ``seg_psm[s]`` picks the PSM body or a plain one (forced if ``frc``) for cells
+    ``seg_lo[s] <= z < seg_hi[s]`` of its row, with the z neighbours at the segment's offsets
+    ``seg_zmo[s]``, ``seg_zpo[s]`` (_z_indices); both AA parities (``s`` as in ``row_aa``). One call per plane: a call passes 2Q array
     structs and reloads the constants (~150 ns), which neither short runs of solid cells nor rows of
     ~50 cells can afford one call each. The PSM buffers are flat per plane, cell (y, z) at ``y nz + z``."""
     g, extra = _header(vs, True)
     L = ["@njit(**ROW_OPTIONS)",
-         f"def plane_mix({g}, x, y0, y1, seg_ptr, seg_lo, seg_hi, seg_psm, seg_zmo, seg_zpo, s, frc, prm{extra}):",
+         f"def plane_mix({g}, x, y0, y1, seg_ptr, seg_lo, seg_hi, seg_psm, seg_zmo, seg_zpo, s, frc, "
+         f"prm{extra}):",
          '    """AA step of the bulk rows of plane x by segments (codegen._plane_mix)."""']
     L += _consts(vs, "    ")
     # the force in the PSM exchange (_closed_body): (1 - n/2) F
@@ -425,13 +426,15 @@ def _general_line(ind: str) -> list[str]:
 def _body_velocity(ind: str) -> list[str]:
     """u_s of the plane's slots from the rigid motion of its entries' particles, into the plane buffers
     (zeroed at the slots before): kernels.body_velocity_plane, one call per plane."""
-    return [f"{ind}body_velocity_plane(sx, sy, sz, eptr[x], eptr[x + 1], ent_p, ent_ii, ent_r, rmeta, rw, bx, bv, bom)"]
+    return [f"{ind}body_velocity_plane(sx, sy, sz, eptr[x], eptr[x + 1], ent_p, ent_ii, ent_r, rmeta, rw, "
+            "bx, bv, bom)"]
 
 
 def _body_loads(ind: str) -> list[str]:
     """Each entry's force and torque from its pairs' exchange in the plane buffers, into part6[e]:
     kernels.body_loads_plane, one call per plane."""
-    return [f"{ind}body_loads_plane(sx, sy, sz, eptr[x], eptr[x + 1], ent_p, ent_ii, ent_r, rmeta, rw, bx, part6, acc)"]
+    return [f"{ind}body_loads_plane(sx, sy, sz, eptr[x], eptr[x + 1], ent_p, ent_ii, ent_r, rmeta, rw, bx, "
+            "part6, acc)"]
 
 
 def _driver(vs: VelocitySet) -> list[str]:
@@ -654,7 +657,8 @@ def _driver(vs: VelocitySet) -> list[str]:
         *_general_line("                "),
         "        if has_solid or forced:",
         "            y0 = np.int64(0)",
-        f"            plane_mix({g}, x, y0, ny, seg_ptr, seg_lo, seg_hi, seg_psm, seg_zmo, seg_zpo, sp, forced, kp,",
+        f"            plane_mix({g}, x, y0, ny, seg_ptr, seg_lo, seg_hi, seg_psm, seg_zmo, seg_zpo, sp, "
+        f"forced, kp,",
         f"                      {psm})",
         "        if has_solid and not bodies:  # the plane's exchange back to its slots",
         "            for gs in range(plane_offs[x], plane_offs[x + 1]):",
