@@ -305,7 +305,8 @@ def _plane_mix(vs: VelocitySet) -> list[str]:
     ``seg_lo[s] <= z < seg_hi[s]`` of its row, with the z neighbours at the segment's offsets
     ``seg_zmo[s]``, ``seg_zpo[s]`` (_z_indices); both AA parities (``s`` as in ``row_aa``). One call
     per plane: a call passes 2Q array structs and reloads the constants (~150 ns), which neither short
-    runs of solid cells nor rows of ~50 cells can afford one call each. The PSM buffers are flat per plane, cell (y, z) at ``y nz + z``."""
+    runs of solid cells nor rows of ~50 cells can afford one call each. The PSM buffers are flat per
+    plane, cell (y, z) at ``y nz + z``."""
     g, extra = _header(vs, True)
     L = ["@njit(**ROW_OPTIONS)",
          f"def plane_mix({g}, x, y0, y1, seg_ptr, seg_lo, seg_hi, seg_psm, seg_zmo, seg_zpo, s, frc, "
