@@ -42,7 +42,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from numba import njit
+from numba import njit, prange
 
 from solver.lbm.kernels import LANES  # the rigid-body passes' run width
 
@@ -139,26 +139,24 @@ def plane_order(index: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
 
 
 
-@njit(cache=True)
-def _run_starts(j, k, cl, q, q0) -> bool:
-    """Pair q starts a new run: the first pair of its entry, or not the next cell of the previous pair's
-    row (another row, a z gap, or the periodic wrap of z)."""
-    return q == q0 or not (j[q] == j[q - 1] and k[q] == k[q - 1] + 1 and cl[q] == cl[q - 1] + 1)
-
-
-@njit(cache=True)
+@njit(cache=True, parallel=True)
 def body_runs(ptr, ent_off, ent_n, pair_slot, pair_w, pair_j, pair_k, slot_cell, npl):
     """The rigid bodies' pairs as the LBM step reads them: runs of up to LANES consecutive cells of one
     row of a plane. Entry e's runs are ``ent_r[e] .. ent_r[e + 1]``; run r covers the plane cells
     ``meta[r, 0] + t`` (y nz + z) at the unwrapped indices ``(meta[r, 1], meta[r, 2] + t)`` with the
     shares ``w[r, t]``, t < LANES, the lanes past the run's pairs padded with share 0 (so a run is one
     fixed-width vector: the cells of a row are consecutive, the shares contiguous). Returns (ent_r,
-    meta, w, bad): ``bad`` the first entry whose pair lies outside the entry's plane, else -1."""
+    meta, w, bad): ``bad`` the first entry whose pair lies outside the entry's plane, else -1.
+    Parallel over x-planes, then over entries (each writes only its own pairs' and runs' places)."""
     nx = ptr.shape[0] - 1
     ne = ent_n.shape[0]
-    cl = np.empty(ent_off[ne - 1] + ent_n[ne - 1] if ne else 0, np.int64)
+    # pair q starts a run when it is its entry's first, when the run is full, or when it is not the
+    # next cell of the previous pair's row (another row, a z gap, or the periodic wrap of z)
+    start = np.empty(ent_off[ne - 1] + ent_n[ne - 1] if ne else 0, np.bool_)
+    cl = np.empty(start.shape[0], np.int64)
     ent_r = np.zeros(ne + 1, np.int64)
-    for i in range(nx):
+    bad = np.full(nx, ne, np.int64)
+    for i in prange(nx):
         base = i * npl
         for e in range(ptr[i], ptr[i + 1]):
             nr, lane = 0, LANES
@@ -166,22 +164,32 @@ def body_runs(ptr, ent_off, ent_n, pair_slot, pair_w, pair_j, pair_k, slot_cell,
             for q in range(q0, q0 + ent_n[e]):
                 c = slot_cell[pair_slot[q]] - base
                 if c < 0 or c >= npl:
-                    return ent_r, np.zeros((0, 3), np.int32), np.zeros((0, LANES)), e
+                    bad[i] = min(bad[i], e)
+                    c = 0
                 cl[q] = c
-                if lane == LANES or _run_starts(pair_j, pair_k, cl, q, q0):
+                st = (lane == LANES or q == q0 or pair_j[q] != pair_j[q - 1]
+                      or pair_k[q] != pair_k[q - 1] + 1 or c != cl[q - 1] + 1)
+                start[q] = st
+                if st:
                     nr += 1
                     lane = 0
                 lane += 1
             ent_r[e + 1] = nr
+    first_bad = bad.min() if nx else ne
+    if first_bad < ne:
+        return ent_r, np.zeros((0, 3), np.int32), np.zeros((0, LANES)), first_bad
     for e in range(ne):
         ent_r[e + 1] += ent_r[e]
     meta = np.empty((ent_r[ne], 3), np.int32)
-    w = np.zeros((ent_r[ne], LANES))
-    for e in range(ne):
-        r, lane = ent_r[e] - 1, LANES
+    w = np.empty((ent_r[ne], LANES))
+    for e in prange(ne):
+        r, lane = ent_r[e] - 1, 0
         q0 = ent_off[e]
         for q in range(q0, q0 + ent_n[e]):
-            if lane == LANES or _run_starts(pair_j, pair_k, cl, q, q0):
+            if start[q]:
+                if r >= ent_r[e]:
+                    for t in range(lane, LANES):  # the previous run's padding
+                        w[r, t] = 0.0
                 r += 1
                 lane = 0
                 meta[r, 0] = cl[q]
@@ -189,6 +197,9 @@ def body_runs(ptr, ent_off, ent_n, pair_slot, pair_w, pair_j, pair_k, slot_cell,
                 meta[r, 2] = pair_k[q]
             w[r, lane] = pair_w[q]
             lane += 1
+        if r >= ent_r[e]:
+            for t in range(lane, LANES):
+                w[r, t] = 0.0
     return ent_r, meta, w, -1
 
 
