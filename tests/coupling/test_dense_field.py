@@ -106,7 +106,8 @@ def test_body_runs_hold_every_pair_once_on_its_cell():
     from solver.lbm.kernels import LANES
 
     sc = two_spheres()
-    sc["particles"]["spheres"][0]["centre_m"][2] = 0.0  # on the periodic z boundary: runs split there
+    for sph in sc["particles"]["spheres"]:  # on the periodic z boundary: runs split there
+        sph["centre_m"][2] = 0.0
     _, _, coupled, _ = build(validate(Scene, sc))
     s, fd = coupled.solid, coupled.field
     _, _, _, ptr, ent_p, _, ent_r, meta, rw, _ = fd.bodies
@@ -125,6 +126,7 @@ def test_body_runs_hold_every_pair_once_on_its_cell():
                 assert int(meta[r, 0]) % nz + n <= nz  # a run never wraps z
     assert rw.shape[1] == LANES and sorted(got) == sorted(want) and len(got) == len(want)
     assert len(got) > 0 and ent_r[-1] < len(got)  # runs hold several pairs each
+    assert 0 < np.count_nonzero(np.any((rw > 0) & (rw < 1), axis=1))  # shared cells among them
 
 
 def test_a_pair_outside_its_plane_is_refused():
