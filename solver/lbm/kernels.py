@@ -598,7 +598,9 @@ def body_loads_plane(sx, sy, sz, e0, e1, ent_p, ent_ii, ent_r, meta, rw, bx, par
     first pass). Summed per lane of the runs (``acc`` (6, LANES) scratch), the lanes then added in a
     fixed order: vector sums, deterministic for a given map, equal to the pair-by-pair sums of
     forces.hydrodynamic_loads to round-off (tests/coupling/test_dense_field.py). The lane count from
-    ``rw``'s shape, as in body_velocity_plane (0.56 against 0.20 ms on the bed, one core)."""
+    ``rw``'s shape, as in body_velocity_plane (0.56 against 0.20 ms on the bed, one core). No Numba
+    function is called inside: a callee per run or per entry is not inlined and pays a call and the
+    reference counts of its array arguments each time."""
     lanes = rw.shape[1]
     for e in range(e0, e1):
         for a in range(6):
@@ -621,8 +623,14 @@ def body_loads_plane(sx, sy, sz, e0, e1, ent_p, ent_ii, ent_r, meta, rw, bx, par
                 acc[3, t] += jj * gz - kk * gy  # (0, j, k) x w E
                 acc[4, t] += kk * gx
                 acc[5, t] -= jj * gx
-        fx, fy, fz = _lane_sum(acc, 0, lanes), _lane_sum(acc, 1, lanes), _lane_sum(acc, 2, lanes)
-        tx, ty, tz = _lane_sum(acc, 3, lanes), _lane_sum(acc, 4, lanes), _lane_sum(acc, 5, lanes)
+        fx = fy = fz = tx = ty = tz = 0.0  # the lanes added in order (a fixed order: deterministic)
+        for t in range(lanes):
+            fx += acc[0, t]
+            fy += acc[1, t]
+            fz += acc[2, t]
+            tx += acc[3, t]
+            ty += acc[4, t]
+            tz += acc[5, t]
         p = ent_p[e]
         ecx = ent_ii[e] + 0.5 - bx[p, 0]
         ey0 = 0.5 - bx[p, 1]
@@ -633,15 +641,6 @@ def body_loads_plane(sx, sy, sz, e0, e1, ent_p, ent_ii, ent_r, meta, rw, bx, par
         part6[e, 3] = tx + ey0 * fz - ez0 * fy  # + (ecx, ey0, ez0) x F
         part6[e, 4] = ty + ez0 * fx - ecx * fz
         part6[e, 5] = tz + ecx * fy - ey0 * fx
-
-
-@njit(**EXACT_OPTIONS)
-def _lane_sum(acc, a, lanes):
-    """The lanes of acc[a] added in order (a fixed order: deterministic)."""
-    v = 0.0
-    for t in range(lanes):
-        v += acc[a, t]
-    return v
 
 
 @njit(**CALLEE_OPTIONS)
