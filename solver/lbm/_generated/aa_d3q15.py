@@ -625,6 +625,9 @@ def aa_step(x0, x1, f, g0, g1, g2, g3, g4, g5, g6, g7, g8, g9, g10, g11, g12, g1
     # read). B is zero at every cell but the plane's slots (each plane zeroes its own after it),
     # so a fluid cell of a PSM segment blends with B = 0; its u_s is finite there. A cell's
     # exchange is written over its u_s (read before it in the same cell): four buffers, not seven
+    # With rigid bodies all four are zero at every plane's start (the plane after it clears them
+    # whole when a quarter or more of its cells are slots: 6 % off the bed's LBM step, measured),
+    # and u_s is summed into them.
     # (in cache more often: at 200^2 cells a plane, 640 KB against 1.1 MB). LANES cells past the
     # plane: the rigid bodies' runs are LANES wide (padded lanes of a run at the plane's last
     # cells read and add zero there)
@@ -663,12 +666,10 @@ def aa_step(x0, x1, f, g0, g1, g2, g3, g4, g5, g6, g7, g8, g9, g10, g11, g12, g1
                 sz[cl] = us_slot[gs, 2]
                 bits[cl >> u6] |= u1 << (cl & u63)
         elif has_solid:  # B from the slots, u_s from the rigid motion of the plane's entries
+            # (u_s summed into buffers that are zero: each plane clears them after it)
             for gs in range(plane_offs[x], plane_offs[x + 1]):
                 cl = np.uintp(slot_cell[gs] - base)
                 bw[cl] = wslot[gs]
-                sx[cl] = 0
-                sy[cl] = 0
-                sz[cl] = 0
                 bits[cl >> u6] |= u1 << (cl & u63)
             body_velocity_plane(sx, sy, sz, eptr[x], eptr[x + 1], ent_p, ent_ii, ent_r, rmeta, rw, bx, bv, bom)
         nbulk = 0
@@ -815,9 +816,19 @@ def aa_step(x0, x1, f, g0, g1, g2, g3, g4, g5, g6, g7, g8, g9, g10, g11, g12, g1
                 ex_slot[gs, 2] = sz[cl]
                 bw[cl] = 0
                 bits[cl >> u6] = u0
-        elif has_solid:  # the plane's entries sum their loads; its B and bits cleared
+        elif has_solid:  # the plane's entries sum their loads; its buffers and bits cleared
             body_loads_plane(sx, sy, sz, eptr[x], eptr[x + 1], ent_p, ent_ii, ent_r, rmeta, rw, bx, part6, acc)
-            for gs in range(plane_offs[x], plane_offs[x + 1]):
-                cl = np.uintp(slot_cell[gs] - base)
-                bw[cl] = 0
-                bits[cl >> u6] = u0
+            if 4 * (plane_offs[x + 1] - plane_offs[x]) >= npl:  # dense: whole buffers (memset)
+                bw[:] = 0
+                sx[:] = 0
+                sy[:] = 0
+                sz[:] = 0
+                bits[:] = u0
+            else:
+                for gs in range(plane_offs[x], plane_offs[x + 1]):
+                    cl = np.uintp(slot_cell[gs] - base)
+                    bw[cl] = 0
+                    sx[cl] = 0
+                    sy[cl] = 0
+                    sz[cl] = 0
+                    bits[cl >> u6] = u0
