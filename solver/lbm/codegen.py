@@ -323,14 +323,21 @@ def _plane_mix(vs: VelocitySet) -> list[str]:
     L.append("    for y in range(y0, y1):")
     L += _row_indices("        ")
     L.append("        yoff = y * nz")
-    L.append("        for sg in range(seg_ptr[y], seg_ptr[y + 1]):")
     taken = set(re.findall(r"[A-Za-z_]\w*", "\n".join(L)))  # the arguments, constants, row indices
     # three bodies: PSM, plain forced (closed form with B = 0) and plain unforced (row_aa's): on an
     # unforced lattice the plain segments of a PSM plane cost what row_aa's cells cost (the forced
-    # closed form took 8 % more of the PSM bench's slab step, 120^3, 1 thread, measured)
-    for branch, kind in (("if seg_psm[sg]:", "psm"), ("elif frc:", "forced"), ("else:", "plain")):
-        L.append(f"            {branch}")
-        B = ["                zmo = seg_zmo[sg]",
+    # closed form took 8 % more of the PSM bench's slab step, 120^3, 1 thread, measured). Each body
+    # in a loop of its own over the row's segments (the AA step may update cells in any order: each
+    # reads exactly the slots it writes), not as branches of one loop: with the branches the plain
+    # segments ran ~25 % slower than row_aa's cells, the same arithmetic (one plane of 200^2 cells,
+    # D3Q15 float32, 76 against 54 us; as three loops 59 us, measured). Still one pass over the
+    # plane, row by row (two passes, one per body, were slower at 2 threads: the plane's
+    # populations streamed twice).
+    for cond, kind in (("seg_psm[sg]", "psm"), ("frc and not seg_psm[sg]", "forced"),
+                       ("not frc and not seg_psm[sg]", "plain")):
+        B = ["        for sg in range(seg_ptr[y], seg_ptr[y + 1]):",  # renamed per loop (_single_assignment)
+             f"            if {cond}:",
+             "                zmo = seg_zmo[sg]",
              "                zpo = seg_zpo[sg]",
              "                for z in range(seg_lo[sg], seg_hi[sg]):"]
         ind = "                    "

@@ -330,10 +330,11 @@ def plane_mix(g0, g1, g2, g3, g4, g5, g6, g7, g8, g9, g10, g11, g12, g13, g14, x
                     sx[zb] = ub * (jx + eFx - rho * vx)
                     sy[zb] = ub * (jy + eFy - rho * vy)
                     sz[zb] = ub * (jz + eFz - rho * vz)
-            elif frc:
-                zmo_1 = seg_zmo[sg]
-                zpo_1 = seg_zpo[sg]
-                for z_1 in range(seg_lo[sg], seg_hi[sg]):
+        for sg_1 in range(seg_ptr[y], seg_ptr[y + 1]):
+            if frc and not seg_psm[sg_1]:
+                zmo_1 = seg_zmo[sg_1]
+                zpo_1 = seg_zpo[sg_1]
+                for z_1 in range(seg_lo[sg_1], seg_hi[sg_1]):
                     zc_1 = np.uintp(z_1)  # unsigned: no negative-index wrap, the loop vectorises
                     zm_1 = np.uintp(z_1 + zmo_1)
                     zp_1 = np.uintp(z_1 + zpo_1)
@@ -448,10 +449,11 @@ def plane_mix(g0, g1, g2, g3, g4, g5, g6, g7, g8, g9, g10, g11, g12, g13, g14, x
                     p14_1 = P13_1 - M13_1
                     g14[xp, ym, zm_1] = p13_1
                     g13[xm, yp, zp_1] = p14_1
-            else:
-                zmo_2 = seg_zmo[sg]
-                zpo_2 = seg_zpo[sg]
-                for z_2 in range(seg_lo[sg], seg_hi[sg]):
+        for sg_2 in range(seg_ptr[y], seg_ptr[y + 1]):
+            if not frc and not seg_psm[sg_2]:
+                zmo_2 = seg_zmo[sg_2]
+                zpo_2 = seg_zpo[sg_2]
+                for z_2 in range(seg_lo[sg_2], seg_hi[sg_2]):
                     zc_2 = np.uintp(z_2)  # unsigned: no negative-index wrap, the loop vectorises
                     zm_2 = np.uintp(z_2 + zmo_2)
                     zp_2 = np.uintp(z_2 + zpo_2)
