@@ -363,65 +363,71 @@ def _off_diagonal_flux(buf, c, pofd):
 
 
 @njit(**ROW_OPTIONS)
-def _reflect_cells(buf, out, a, abar, z0, z1, kind, fc, c, w, face_val, prm, rho, ux, uy, uz, usq, pofd):
-    """Wall (1): f -= 6 w rho (c . u_w); pressure (2): anti-bounce-back with the even
+def _reflect_links(buf, out, links, nl, opp, z0, z1, kind, fc, c, w, face_val, prm, rho, ux, uy, uz, usq,
+                   pofd):
+    """The rule of face ``fc`` (kind 1 or 2) on the buffer columns z0 <= z < z1 for each of the links
+    ``a = links[:nl]`` (one call for all the links a line's cells share: a call costs ~0.2 us beyond
+    its cells, measured). Wall (1): f -= 6 w rho (c . u_w); pressure (2): anti-bounce-back with the even
     non-equilibrium correction, f = -f + 2 w rho_w s_w + (2 - omega+) ((f_a + f_abar)/2 - w rho s),
     s = 1 + 4.5 eu^2 - 1.5 u^2 at the cell's u, s_w the same at the velocity of the link's midpoint
     across the face, u + du, du = e_N sum_t c_t S_Nt with the strain rate S_Nt = -3 omega+ Pi^neq_Nt
     / (2 rho) of the cell's own populations, to first order in du (faces.py). ``pofd``: the cells'
     off-diagonal momentum flux (:func:`_off_diagonal_flux`; read by the pressure rule only)."""
-    o = out[a]
-    if kind == 1:
-        cu = prm[I_ZERO]
-        for wf in range(6):
-            if fc & (1 << wf):
-                cu += c[a, 0] * face_val[wf, 0] + c[a, 1] * face_val[wf, 1] + c[a, 2] * face_val[wf, 2]
-        s = prm[I_SIX] * w[a] * cu
-        for zi in range(z0, z1):
-            z = np.uintp(zi)  # unsigned: no negative-index wrap, the loop vectorises
-            o[z] = o[z] - s * rho[z]
-    else:
-        wa = w[a]
-        two_w_rho = prm[I_TWO] * wa * face_val[fc, 0]
-        one = prm[I_ONE]
-        half = prm[I_HALF]
-        p45 = prm[I_P45]
-        corr = prm[I_TWO] - prm[I_WP]
-        p15 = prm[I_P15]
-        k_strain = -p15 * prm[I_WP]  # S = -3 omega+ Pi^neq / (2 rho)
-        cx = c[a, 0]
-        cy = c[a, 1]
-        cz = c[a, 2]
-        nax = fc // 2  # the face's normal axis
-        cn = c[a, nax]
-        bi = buf[a]
-        bj = buf[abar]
-        u_n = ux if nax == 0 else (uy if nax == 1 else uz)
-        # the two tangential axes ta < tb: c_at, u_t and Pi_Nt (pofd row N + t - 1) of each; a zero c_at
-        # adds an exact zero to the shift
-        ta = np.int64(1) if nax == 0 else np.int64(0)
-        tb = np.int64(1) if nax == 2 else np.int64(2)
-        c_ta = c[a, ta]
-        c_tb = c[a, tb]
-        u_ta = ux if ta == 0 else uy
-        u_tb = uy if tb == 1 else uz
-        p_ta = pofd[min(nax, ta) + max(nax, ta) - 1]
-        p_tb = pofd[min(nax, tb) + max(nax, tb) - 1]
-        for zi in range(z0, z1):
-            z = np.uintp(zi)  # unsigned: no negative-index wrap, the loop vectorises
-            r = rho[z]
-            un = u_n[z]
-            eu = cx * ux[z] + cy * uy[z] + cz * uz[z]
-            s = one + p45 * eu * eu - usq[z]
-            # the link's midpoint lies half a cell across the face and c_t / 2 along it: the normal
-            # velocity there is u_N + sum_t c_t (du_N/dt) / 2, with du_N/dt = 2 S_Nt (flow through the
-            # face normal to it: du_t/dN = 0)
-            shift = (c_ta * k_strain * (p_ta[z] / r - un * u_ta[z])
-                     + c_tb * k_strain * (p_tb[z] / r - un * u_tb[z]))
-            # s at the midpoint, to first order in the shift (its square would bias the cell's
-            # density by O(S^2) through the pair of links +-c_t, whose linear terms cancel)
-            sw = s + (p45 + p45) * eu * cn * shift - (p15 + p15) * un * shift
-            o[z] = -o[z] + two_w_rho * sw + corr * (half * (bi[z] + bj[z]) - wa * r * s)
+    for li in range(nl):
+        a = links[li]
+        abar = opp[a]
+        o = out[a]
+        if kind == 1:
+            cu = prm[I_ZERO]
+            for wf in range(6):
+                if fc & (1 << wf):
+                    cu += c[a, 0] * face_val[wf, 0] + c[a, 1] * face_val[wf, 1] + c[a, 2] * face_val[wf, 2]
+            s = prm[I_SIX] * w[a] * cu
+            for zi in range(z0, z1):
+                z = np.uintp(zi)  # unsigned: no negative-index wrap, the loop vectorises
+                o[z] = o[z] - s * rho[z]
+        else:
+            wa = w[a]
+            two_w_rho = prm[I_TWO] * wa * face_val[fc, 0]
+            one = prm[I_ONE]
+            half = prm[I_HALF]
+            p45 = prm[I_P45]
+            corr = prm[I_TWO] - prm[I_WP]
+            p15 = prm[I_P15]
+            k_strain = -p15 * prm[I_WP]  # S = -3 omega+ Pi^neq / (2 rho)
+            cx = c[a, 0]
+            cy = c[a, 1]
+            cz = c[a, 2]
+            nax = fc // 2  # the face's normal axis
+            cn = c[a, nax]
+            bi = buf[a]
+            bj = buf[abar]
+            u_n = ux if nax == 0 else (uy if nax == 1 else uz)
+            # the two tangential axes ta < tb: c_at, u_t and Pi_Nt (pofd row N + t - 1) of each; a zero c_at
+            # adds an exact zero to the shift
+            ta = np.int64(1) if nax == 0 else np.int64(0)
+            tb = np.int64(1) if nax == 2 else np.int64(2)
+            c_ta = c[a, ta]
+            c_tb = c[a, tb]
+            u_ta = ux if ta == 0 else uy
+            u_tb = uy if tb == 1 else uz
+            p_ta = pofd[min(nax, ta) + max(nax, ta) - 1]
+            p_tb = pofd[min(nax, tb) + max(nax, tb) - 1]
+            for zi in range(z0, z1):
+                z = np.uintp(zi)  # unsigned: no negative-index wrap, the loop vectorises
+                r = rho[z]
+                un = u_n[z]
+                eu = cx * ux[z] + cy * uy[z] + cz * uz[z]
+                s = one + p45 * eu * eu - usq[z]
+                # the link's midpoint lies half a cell across the face and c_t / 2 along it: the normal
+                # velocity there is u_N + sum_t c_t (du_N/dt) / 2, with du_N/dt = 2 S_Nt (flow through the
+                # face normal to it: du_t/dN = 0)
+                shift = (c_ta * k_strain * (p_ta[z] / r - un * u_ta[z])
+                         + c_tb * k_strain * (p_tb[z] / r - un * u_tb[z]))
+                # s at the midpoint, to first order in the shift (its square would bias the cell's
+                # density by O(S^2) through the pair of links +-c_t, whose linear terms cancel)
+                sw = s + (p45 + p45) * eu * cn * shift - (p15 + p15) * un * shift
+                o[z] = -o[z] + two_w_rho * sw + corr * (half * (bi[z] + bj[z]) - wa * r * s)
 
 
 @njit(**CALLEE_OPTIONS)
@@ -432,8 +438,10 @@ def _reflect(buf, out, x, y, shape, ci, c, w, opp, face_kind, face_val, prm, rho
     z_row = np.int64(0)  # a link test of the row's bulk (z inside); a variable, not a literal 0:
     # a literal argument compiles the callee once more, for Literal[int](0)
     pofd = np.empty((3, nz), buf.dtype)
+    one = np.empty(1, np.int64)  # the link of each _reflect_links call
     flux = False  # pofd filled at the row's first pressure link (kind 2), not for walls only
     for a in range(1, Q):
+        one[0] = a
         xn = x + ci[a, 0]
         yn = y + ci[a, 1]
         cz = ci[a, 2]
@@ -442,7 +450,7 @@ def _reflect(buf, out, x, y, shape, ci, c, w, opp, face_kind, face_val, prm, rho
             _off_diagonal_flux(buf, c, pofd)
             flux = True
         if k != 0 and nz > 2:
-            _reflect_cells(buf, out, a, opp[a], z_row + 1, nz - 1, k, fc, c, w, face_val, prm, rho, ux, uy,
+            _reflect_links(buf, out, one, 1, opp, z_row + 1, nz - 1, k, fc, c, w, face_val, prm, rho, ux, uy,
                            uz, usq, pofd)
         for z in (0, nz - 1):
             k2, fc2 = _link_kind(xn, yn, z + cz, nx, ny, nz, face_kind)
@@ -450,7 +458,7 @@ def _reflect(buf, out, x, y, shape, ci, c, w, opp, face_kind, face_val, prm, rho
                 _off_diagonal_flux(buf, c, pofd)
                 flux = True
             if k2 != 0:
-                _reflect_cells(buf, out, a, opp[a], z, z + 1, k2, fc2, c, w, face_val, prm, rho, ux, uy, uz,
+                _reflect_links(buf, out, one, 1, opp, z, z + 1, k2, fc2, c, w, face_val, prm, rho, ux, uy, uz,
                                usq, pofd)
             if nz == 1:
                 break
@@ -530,10 +538,13 @@ def _reflect_line(buf, out, x, ys, z, shape, ci, c, w, opp, face_kind, face_val,
     jlo = np.int64(1) if ys[0] == 0 or ys[0] == ny - 1 else np.int64(0)  # [jlo, jhi): between the faces
     jhi = np.int64(n - 1) if n >= 2 and ys[n - 1] == ny - 1 else np.int64(n)
     pofd = np.empty((3, n), buf.dtype)
-    flux = False  # pofd filled at the line's first pressure link (kind 2), not for walls only
+    # each link's parts: the first cell (if on a y face), the cells between, the last (if);
+    # neighbouring parts of one link kind and face are one part. Parts that span the same cells with
+    # the same kind and face -- on a plane of bulk rows with periodic x, y, every link through the z
+    # face -- then take one _reflect_links call
+    parts = np.empty((5, 3 * Q), np.int64)  # (link, j0, j1, kind, face) of each part through a face
+    npart = 0
     for a in range(1, Q):
-        # the parts: the first cell (if on a y face), the cells between, the last (if); neighbouring
-        # parts of one link kind and face take one call (each call costs ~0.2 us beyond its cells)
         j0 = np.int64(0)
         k0, f0 = _link_kind(x + ci[a, 0], ys[0] + ci[a, 1], z + ci[a, 2], nx, ny, nz, face_kind)
         for part in range(1, 4):
@@ -547,13 +558,32 @@ def _reflect_line(buf, out, x, ys, z, shape, ci, c, w, opp, face_kind, face_val,
             else:
                 j = np.int64(n)
                 k1, f1 = k0, f0
-            if k0 == 2 and not flux:
-                _off_diagonal_flux(buf, c, pofd)
-                flux = True
             if k0 != 0:
-                _reflect_cells(buf, out, a, opp[a], j0, j, k0, f0, c, w, face_val, prm, rho, ux, uy, uz, usq,
-                               pofd)
+                parts[0, npart] = a
+                parts[1, npart] = j0
+                parts[2, npart] = j
+                parts[3, npart] = k0
+                parts[4, npart] = f0
+                npart += 1
             j0, k0, f0 = j, k1, f1
+    flux = False  # pofd filled at the line's first pressure part (kind 2), not for walls only
+    links = np.empty(Q, np.int64)
+    for i in range(npart):
+        if parts[0, i] < 0:  # taken by an earlier group
+            continue
+        nl = 0
+        for m in range(i, npart):
+            if (parts[0, m] >= 0 and parts[1, m] == parts[1, i] and parts[2, m] == parts[2, i]
+                    and parts[3, m] == parts[3, i] and parts[4, m] == parts[4, i]):
+                links[nl] = parts[0, m]
+                nl += 1
+                if m > i:
+                    parts[0, m] = -1
+        if parts[3, i] == 2 and not flux:
+            _off_diagonal_flux(buf, c, pofd)
+            flux = True
+        _reflect_links(buf, out, links, nl, opp, parts[1, i], parts[2, i], parts[3, i], parts[4, i], c, w,
+                       face_val, prm, rho, ux, uy, uz, usq, pofd)
 
 
 @njit(**EXACT_OPTIONS)
