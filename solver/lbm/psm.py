@@ -140,24 +140,16 @@ def plane_order(index: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
 
 
 @njit(cache=True, parallel=True)
-def body_runs(ptr, ent_off, ent_n, pair_slot, pair_w, pair_j, pair_k, slot_cell, npl):
-    """The rigid bodies' pairs as the LBM step reads them: runs of up to LANES consecutive cells of one
-    row of a plane. Entry e's runs are ``ent_r[e] .. ent_r[e + 1]``; run r covers the plane cells
-    ``meta[r, 0] + t`` (y nz + z) at the unwrapped indices ``(meta[r, 1], meta[r, 2] + t)`` with the
-    shares ``w[r, t]``, t < LANES, the lanes past the run's pairs padded with share 0 (so a run is one
-    fixed-width vector: the cells of a row are consecutive, the shares contiguous). Returns (ent_r,
-    meta, w, bad): ``bad`` the first entry whose pair lies outside the entry's plane, else -1.
-    Parallel over x-planes, then over entries (each writes only its own pairs' and runs' places)."""
+def _run_starts(ptr, ent_off, ent_n, pair_slot, pair_j, pair_k, slot_cell, npl, cl, start, ent_r, bad):
+    """body_runs, pass 1 (parallel over x-planes): each pair's plane cell ``cl``, whether it starts a
+    run (its entry's first, the run full, or not the next cell of the previous pair's row: another
+    row, a z gap, the periodic wrap of z), each entry's number of runs in ``ent_r[e + 1]``, and per
+    plane the first entry with a pair outside the plane (``bad``, else the number of entries)."""
     nx = ptr.shape[0] - 1
     ne = ent_n.shape[0]
-    # pair q starts a run when it is its entry's first, when the run is full, or when it is not the
-    # next cell of the previous pair's row (another row, a z gap, or the periodic wrap of z)
-    start = np.empty(ent_off[ne - 1] + ent_n[ne - 1] if ne else 0, np.bool_)
-    cl = np.empty(start.shape[0], np.int64)
-    ent_r = np.zeros(ne + 1, np.int64)
-    bad = np.full(nx, ne, np.int64)
     for i in prange(nx):
         base = i * npl
+        bad[i] = ne
         for e in range(ptr[i], ptr[i + 1]):
             nr, lane = 0, LANES
             q0 = ent_off[e]
@@ -175,14 +167,13 @@ def body_runs(ptr, ent_off, ent_n, pair_slot, pair_w, pair_j, pair_k, slot_cell,
                     lane = 0
                 lane += 1
             ent_r[e + 1] = nr
-    first_bad = bad.min() if nx else ne
-    if first_bad < ne:
-        return ent_r, np.zeros((0, 3), np.int32), np.zeros((0, LANES)), first_bad
-    for e in range(ne):
-        ent_r[e + 1] += ent_r[e]
-    meta = np.empty((ent_r[ne], 3), np.int32)
-    w = np.empty((ent_r[ne], LANES))
-    for e in prange(ne):
+
+
+@njit(cache=True, parallel=True)
+def _run_fill(ent_off, ent_n, pair_w, pair_j, pair_k, cl, start, ent_r, meta, w):
+    """body_runs, pass 2 (parallel over entries, each writing its own runs): the runs' cells, indices
+    and shares, the lanes past a run's pairs padded with share 0."""
+    for e in prange(ent_n.shape[0]):
         r, lane = ent_r[e] - 1, 0
         q0 = ent_off[e]
         for q in range(q0, q0 + ent_n[e]):
@@ -200,6 +191,55 @@ def body_runs(ptr, ent_off, ent_n, pair_slot, pair_w, pair_j, pair_k, slot_cell,
         if r >= ent_r[e]:
             for t in range(lane, LANES):
                 w[r, t] = 0.0
+
+
+class RunBuffers:
+    """Work and output arrays of :func:`body_runs`, kept between maps and grown as needed (fresh
+    arrays of a few MB at every map cost their page faults: the bed's runs took 2.5 ms a map in the
+    coupled step against 1.1 ms on warm arrays, measured)."""
+
+    def __init__(self):
+        self.cl = np.empty(0, np.int64)
+        self.start = np.empty(0, np.bool_)
+        self.meta = np.empty((0, 3), np.int32)
+        self.w = np.empty((0, LANES))
+
+    def pairs(self, n: int):
+        if self.cl.shape[0] < n:
+            n = n + n // 4
+            self.cl, self.start = np.empty(n, np.int64), np.empty(n, np.bool_)
+        return self.cl, self.start
+
+    def runs(self, n: int):
+        if self.meta.shape[0] < n:
+            m = n + n // 4
+            self.meta, self.w = np.empty((m, 3), np.int32), np.empty((m, LANES))
+        return self.meta[:n], self.w[:n]
+
+
+def body_runs(ptr, ent_off, ent_n, pair_slot, pair_w, pair_j, pair_k, slot_cell, npl, buffers=None):
+    """The rigid bodies' pairs as the LBM step reads them: runs of up to LANES consecutive cells of one
+    row of a plane. Entry e's runs are ``ent_r[e] .. ent_r[e + 1]``; run r covers the plane cells
+    ``meta[r, 0] + t`` (y nz + z) at the unwrapped indices ``(meta[r, 1], meta[r, 2] + t)`` with the
+    shares ``w[r, t]``, t < LANES, the lanes past the run's pairs padded with share 0 (so a run is one
+    fixed-width vector: the cells of a row are consecutive, the shares contiguous). Returns (ent_r,
+    meta, w, bad): ``bad`` the first entry whose pair lies outside the entry's plane, else -1.
+    ``buffers`` (:class:`RunBuffers`) holds the arrays between calls; meta and w are views of it."""
+    buffers = RunBuffers() if buffers is None else buffers
+    ne = int(ent_n.shape[0])
+    nx = int(ptr.shape[0]) - 1
+    npairs = int(ent_off[ne - 1] + ent_n[ne - 1]) if ne else 0
+    cl, start = buffers.pairs(npairs)
+    ent_r = np.zeros(ne + 1, np.int64)
+    bad = np.empty(max(nx, 1), np.int64)
+    bad[:] = ne
+    _run_starts(ptr, ent_off, ent_n, pair_slot, pair_j, pair_k, slot_cell, npl, cl, start, ent_r, bad)
+    first_bad = int(bad.min())
+    if first_bad < ne:
+        return ent_r, buffers.meta[:0], buffers.w[:0], first_bad
+    np.cumsum(ent_r, out=ent_r)
+    meta, w = buffers.runs(int(ent_r[ne]))
+    _run_fill(ent_off, ent_n, pair_w, pair_j, pair_k, cl, start, ent_r, meta, w)
     return ent_r, meta, w, -1
 
 
@@ -233,6 +273,7 @@ class PSMField:
         self.dtype = np.dtype(dtype)
         self.weighting = "noble_torczynski" if noble_torczynski else "paper"
         self.tau = float(tau)
+        self._run_buffers = RunBuffers()  # the rigid bodies' runs (body_runs), kept between maps
         self.attach_slots(np.zeros(self.shape[0] + 1, np.int64), np.zeros(0, np.int64), np.zeros(0),
                           np.zeros((0, 3), self.dtype), np.zeros((0, 3), self.dtype))
 
@@ -294,7 +335,7 @@ class PSMField:
         if npl >= 2**31 - LANES:
             raise ValueError(f"attach_bodies: {npl} cells a plane do not fit the runs' int32 cells")
         ent_r, meta, rw, bad = body_runs(ptr, ent_off, ent_n, pair_slot, pair_w, pair_j, pair_k,
-                                         self.slot_cell, npl)
+                                         self.slot_cell, npl, self._run_buffers)
         if bad >= 0:
             raise ValueError(f"attach_bodies: entry {bad} (particle {ent_p[bad]}) has a pair whose slot is "
                              "not a cell of its plane; attach the mapper's slot list (attach_slots) first")
