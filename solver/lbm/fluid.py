@@ -168,8 +168,9 @@ class Fluid:
                           np.zeros((0, 3), self.dtype), np.zeros((0, 3), self.dtype))
         # likewise the rigid-body arguments without bodies (psm.PSMField.attach_bodies' types)
         i8, z3 = np.zeros(0, np.int64), np.zeros((0, 3))
-        self._no_bodies = (False, z3, z3, z3, np.zeros(shape[0] + 1, np.int64), i8, i8, np.zeros(1, np.int64),
-                           np.zeros((0, 3), np.int32), np.zeros((0, 8)), np.zeros((0, 6)))
+        self._no_bodies = (False, z3, z3, z3, np.zeros(shape[0] + 1, np.int64), i8, i8,
+                           np.zeros((0, 2), np.int64), np.zeros((0, 3), np.int32), np.zeros((0, 8)),
+                           np.zeros((0, 6)))
         self.set_equilibrium(1.0, (0.0, 0.0, 0.0))
 
     def set_face_density(self, face: str, rho: float) -> None:

@@ -140,107 +140,83 @@ def plane_order(index: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
 
 
 @njit(cache=True, parallel=True)
-def _run_starts(ptr, ent_off, ent_n, pair_slot, pair_j, pair_k, slot_cell, npl, cl, start, ent_r, bad):
-    """body_runs, pass 1 (parallel over x-planes): each pair's plane cell ``cl``, whether it starts a
-    run (its entry's first, the run full, or not the next cell of the previous pair's row: another
-    row, a z gap, the periodic wrap of z), each entry's number of runs in ``ent_r[e + 1]``, and per
-    plane the first entry with a pair outside the plane (``bad``, else the number of entries)."""
+def _runs(ptr, ent_off, ent_n, pair_slot, pair_w, pair_j, pair_k, slot_cell, npl, ent_r, meta, w, bad):
+    """body_runs in one pass, parallel over x-planes. A pair starts a run when it is its entry's first,
+    when the run is full, or when it is not the next cell of the previous pair's row (another row, a
+    z gap, the periodic wrap of z); entry e's runs are stored from its first pair's index on (an entry
+    has no more runs than pairs), so no entry waits for another's count. Per plane, ``bad`` gets the
+    first entry with a pair outside the plane (else the number of entries)."""
     nx = ptr.shape[0] - 1
     ne = ent_n.shape[0]
     for i in prange(nx):
         base = i * npl
         bad[i] = ne
         for e in range(ptr[i], ptr[i + 1]):
-            nr, lane = 0, LANES
             q0 = ent_off[e]
+            r, lane = q0 - 1, LANES
+            pj = pk = pc = np.int64(-2)
             for q in range(q0, q0 + ent_n[e]):
                 c = slot_cell[pair_slot[q]] - base
                 if c < 0 or c >= npl:
                     bad[i] = min(bad[i], e)
                     c = 0
-                cl[q] = c
-                st = (lane == LANES or q == q0 or pair_j[q] != pair_j[q - 1]
-                      or pair_k[q] != pair_k[q - 1] + 1 or c != cl[q - 1] + 1)
-                start[q] = st
-                if st:
-                    nr += 1
+                j, k = np.int64(pair_j[q]), np.int64(pair_k[q])
+                if lane == LANES or q == q0 or j != pj or k != pk + 1 or c != pc + 1:
+                    if r >= q0:
+                        for t in range(lane, LANES):  # the previous run's padding
+                            w[r, t] = 0.0
+                    r += 1
                     lane = 0
+                    meta[r, 0] = c
+                    meta[r, 1] = j
+                    meta[r, 2] = k
+                w[r, lane] = pair_w[q]
                 lane += 1
-            ent_r[e + 1] = nr
-
-
-@njit(cache=True, parallel=True)
-def _run_fill(ent_off, ent_n, pair_w, pair_j, pair_k, cl, start, ent_r, meta, w):
-    """body_runs, pass 2 (parallel over entries, each writing its own runs): the runs' cells, indices
-    and shares, the lanes past a run's pairs padded with share 0."""
-    for e in prange(ent_n.shape[0]):
-        r, lane = ent_r[e] - 1, 0
-        q0 = ent_off[e]
-        for q in range(q0, q0 + ent_n[e]):
-            if start[q]:
-                if r >= ent_r[e]:
-                    for t in range(lane, LANES):  # the previous run's padding
-                        w[r, t] = 0.0
-                r += 1
-                lane = 0
-                meta[r, 0] = cl[q]
-                meta[r, 1] = pair_j[q]
-                meta[r, 2] = pair_k[q]
-            w[r, lane] = pair_w[q]
-            lane += 1
-        if r >= ent_r[e]:
-            for t in range(lane, LANES):
-                w[r, t] = 0.0
+                pj, pk, pc = j, k, c
+            if r >= q0:
+                for t in range(lane, LANES):
+                    w[r, t] = 0.0
+            ent_r[e, 0] = q0
+            ent_r[e, 1] = r + 1
 
 
 class RunBuffers:
-    """Work and output arrays of :func:`body_runs`, kept between maps and grown as needed (fresh
-    arrays of a few MB at every map cost their page faults: the bed's runs took 2.5 ms a map in the
-    coupled step against 1.1 ms on warm arrays, measured)."""
+    """The output arrays of :func:`body_runs`, kept between maps and grown as needed (fresh arrays of a
+    few MB at every map cost their page faults: the bed's runs took 2.5 ms a map in the coupled step
+    against 1.1 ms on warm arrays, measured)."""
 
     def __init__(self):
-        self.cl = np.empty(0, np.int64)
-        self.start = np.empty(0, np.bool_)
         self.meta = np.empty((0, 3), np.int32)
         self.w = np.empty((0, LANES))
 
-    def pairs(self, n: int):
-        if self.cl.shape[0] < n:
-            n = n + n // 4
-            self.cl, self.start = np.empty(n, np.int64), np.empty(n, np.bool_)
-        return self.cl, self.start
-
     def runs(self, n: int):
+        """meta (>= n, 3) and w (>= n, LANES)."""
         if self.meta.shape[0] < n:
             m = n + n // 4
             self.meta, self.w = np.empty((m, 3), np.int32), np.empty((m, LANES))
-        return self.meta[:n], self.w[:n]
+        return self.meta, self.w
 
 
 def body_runs(ptr, ent_off, ent_n, pair_slot, pair_w, pair_j, pair_k, slot_cell, npl, buffers=None):
     """The rigid bodies' pairs as the LBM step reads them: runs of up to LANES consecutive cells of one
-    row of a plane. Entry e's runs are ``ent_r[e] .. ent_r[e + 1]``; run r covers the plane cells
+    row of a plane. Entry e's runs are ``ent_r[e, 0] .. ent_r[e, 1]``; run r covers the plane cells
     ``meta[r, 0] + t`` (y nz + z) at the unwrapped indices ``(meta[r, 1], meta[r, 2] + t)`` with the
     shares ``w[r, t]``, t < LANES, the lanes past the run's pairs padded with share 0 (so a run is one
     fixed-width vector: the cells of a row are consecutive, the shares contiguous). Returns (ent_r,
     meta, w, bad): ``bad`` the first entry whose pair lies outside the entry's plane, else -1.
-    ``buffers`` (:class:`RunBuffers`) holds the arrays between calls; meta and w are views of it."""
+    ``buffers`` (:class:`RunBuffers`) holds meta and w between calls (rows between entries' runs are
+    unused). One pass (two, with a prefix sum of the runs between them, took ~2x as long)."""
     buffers = RunBuffers() if buffers is None else buffers
     ne = int(ent_n.shape[0])
     nx = int(ptr.shape[0]) - 1
-    npairs = int(ent_off[ne - 1] + ent_n[ne - 1]) if ne else 0
-    cl, start = buffers.pairs(npairs)
-    ent_r = np.zeros(ne + 1, np.int64)
+    extent = int(ent_off[ne - 1] + ent_n[ne - 1]) if ne else 0
+    meta, w = buffers.runs(extent)
+    ent_r = np.empty((ne, 2), np.int64)
     bad = np.empty(max(nx, 1), np.int64)
     bad[:] = ne
-    _run_starts(ptr, ent_off, ent_n, pair_slot, pair_j, pair_k, slot_cell, npl, cl, start, ent_r, bad)
+    _runs(ptr, ent_off, ent_n, pair_slot, pair_w, pair_j, pair_k, slot_cell, npl, ent_r, meta, w, bad)
     first_bad = int(bad.min())
-    if first_bad < ne:
-        return ent_r, buffers.meta[:0], buffers.w[:0], first_bad
-    np.cumsum(ent_r, out=ent_r)
-    meta, w = buffers.runs(int(ent_r[ne]))
-    _run_fill(ent_off, ent_n, pair_w, pair_j, pair_k, cl, start, ent_r, meta, w)
-    return ent_r, meta, w, -1
+    return ent_r, meta, w, (first_bad if first_bad < ne else -1)
 
 
 class PSMField:

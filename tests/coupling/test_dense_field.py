@@ -118,15 +118,16 @@ def test_body_runs_hold_every_pair_once_on_its_cell():
             for q in range(s.ent_off[e], s.ent_off[e] + s.ent_n[e]):
                 cl = int(fd.slot_cell[s.pair_slot[q]] - i * ny * nz)
                 want.append((e, cl, int(s.pair_j[q]), int(s.pair_k[q]), float(s.pair_w[q])))
-            for r in range(ent_r[e], ent_r[e + 1]):
+            for r in range(ent_r[e, 0], ent_r[e, 1]):
                 n = int(np.count_nonzero(rw[r]))
                 assert n >= 1 and np.all(rw[r, n:] == 0.0)  # real lanes first, then padding
                 got += [(e, int(meta[r, 0]) + t, int(meta[r, 1]), int(meta[r, 2]) + t, float(rw[r, t]))
                         for t in range(n)]
                 assert int(meta[r, 0]) % nz + n <= nz  # a run never wraps z
     assert rw.shape[1] == LANES and sorted(got) == sorted(want) and len(got) == len(want)
-    assert len(got) > 0 and ent_r[-1] < len(got)  # runs hold several pairs each
-    assert 0 < np.count_nonzero(np.any((rw > 0) & (rw < 1), axis=1))  # shared cells among them
+    used = np.concatenate([np.arange(a, b) for a, b in ent_r])
+    assert len(got) > 0 and len(used) < len(got)  # runs hold several pairs each
+    assert 0 < np.count_nonzero(np.any((rw[used] > 0) & (rw[used] < 1), axis=1))  # shared cells among them
 
 
 def test_a_pair_outside_its_plane_is_refused():
