@@ -62,6 +62,17 @@ def weight(phi: np.ndarray, tau: float, weighting: str) -> np.ndarray:
 
 
 @njit(cache=True)
+def psm_weight(phi, tau, noble_torczynski, out):
+    """:func:`weight` into ``out`` (the population dtype), each B computed in float64 by the same
+    operations, then rounded once: the same values as ``weight(phi, tau, w).astype(out.dtype)``
+    (tested), without NumPy's temporaries (a map of the coupled bench's bed: 0.57 ms, measured)."""
+    t = tau - 0.5
+    for g in range(phi.shape[0]):
+        f = phi[g]
+        out[g] = f * t / ((1.0 - f) + t) if noble_torczynski else f
+
+
+@njit(cache=True)
 def _first_violation(index, phi, velocity, umax):
     """0 if the solid list is valid, else the code of the first rule broken (see Solid.validate):
     1 index out of [-1, M - 1]; 2 phi not finite or outside [0, 1]; 3 u_s not finite or |u_s| >= umax."""
@@ -250,6 +261,7 @@ class PSMField:
         self.weighting = "noble_torczynski" if noble_torczynski else "paper"
         self.tau = float(tau)
         self._run_buffers = RunBuffers()  # the rigid bodies' runs (body_runs), kept between maps
+        self._weight = np.empty(0, self.dtype)
         self.attach_slots(np.zeros(self.shape[0] + 1, np.int64), np.zeros(0, np.int64), np.zeros(0),
                           np.zeros((0, 3), self.dtype), np.zeros((0, 3), self.dtype))
 
@@ -270,7 +282,10 @@ class PSMField:
             raise ValueError(f"attach_slots: plane_offs must rise from 0 to the {m} slots, got "
                              f"{plane_offs[0]} ... {plane_offs[-1]}")
         self.plane_offs, self.slot_cell, self.u_s, self.exchange = plane_offs, slot_cell, u_s, exchange
-        self.weight = weight(phi, self.tau, self.weighting).astype(self.dtype)
+        if self._weight.shape[0] < m:  # B per slot, kept between maps
+            self._weight = np.empty(m + m // 4, self.dtype)
+        self.weight = self._weight[:m]
+        psm_weight(phi, self.tau, self.weighting == "noble_torczynski", self.weight)
         self.bodies = None  # a new slot list: its rigid bodies (if any) attached again after it
 
     def attach_bodies(self, x, v, w, ptr, ent_p, ent_ii, ent_off, ent_n, pair_slot, pair_w, pair_j, pair_k,

@@ -29,3 +29,17 @@ def test_field_takes_b_per_slot_in_the_population_dtype_and_refuses_slots_out_of
         fd.attach_slots(offs, cells, phi, u.astype(other), ex)
     with pytest.raises(ValueError, match=f"exchange must be C-contiguous {np.dtype(precision)}"):
         fd.attach_slots(offs, cells, phi, u, ex.astype(other))
+
+
+@pytest.mark.parametrize("weighting", ["paper", "noble_torczynski"])
+@pytest.mark.parametrize("precision", [np.float32, np.float64])
+def test_the_kernel_weight_equals_the_reference_bit_for_bit(weighting, precision):
+    """psm.psm_weight (what attach_slots runs, without NumPy's temporaries) gives exactly
+    psm.weight(...).astype(dtype): the same float64 operations, one rounding; phi at the ends too."""
+    from solver.lbm.psm import psm_weight
+
+    phi = np.concatenate([[0.0, 1.0, 0.5, 1e-12, 1.0 - 1e-12], np.random.default_rng(3).random(10_000)])
+    for tau in (0.51, 0.6, 1.0, 2.5):
+        out = np.empty(phi.shape[0], precision)
+        psm_weight(phi, tau, weighting == "noble_torczynski", out)
+        np.testing.assert_array_equal(out, weight(phi, tau, weighting).astype(precision))
