@@ -127,3 +127,28 @@ def test_one_compiled_driver_with_and_without_solid(precision):
     fl.step(2, solid=(idx, np.full(16, 0.5), np.zeros((16, 3))))
     mine = [s for s in fl._gen.aa_step.signatures if str(s[2].dtype) == precision]
     assert len(mine) == 1, f"aa_step compiled {len(mine)} times for {precision}: {mine}"
+
+
+@pytest.mark.skipif(not NOALIAS, reason="this Numba has no noalias flag: kernels run unvectorised")
+@pytest.mark.parametrize("name", ["body_velocity_plane", "body_loads_plane"])
+def test_rigid_body_lane_loops_vectorise(name):
+    """kernels.body_velocity_plane / body_loads_plane (the coupled step's u_s and load passes over the
+    runs of psm.body_runs): the loop over a run's LANES lanes vectorises (float64 vectors). With the
+    lane count a compile-time constant LLVM unrolled it fully first and left it scalar (measured 2.5-4x
+    slower), so the kernels read it from the shares' shape; this keeps that from regressing."""
+    from solver.lbm import kernels
+    from solver.lbm._numba_noalias import EXACT_OPTIONS
+
+    kern = njit(**_python_callable(EXACT_OPTIONS))(getattr(kernels, name).py_func)
+    buf = [np.zeros(64, np.float32) for _ in range(3)]
+    ent_p, ent_ii = np.zeros(1, np.int64), np.zeros(1, np.int64)
+    ent_r = np.array([[0, 2]], np.int64)
+    meta = np.array([[0, 3, 5], [8, 4, 5]], np.int32)
+    rw = np.ones((2, kernels.LANES))
+    x3 = np.zeros((1, 3))
+    if name == "body_velocity_plane":
+        kern(*buf, 0, 1, ent_p, ent_ii, ent_r, meta, rw, x3, x3 + 0.01, x3 + 0.001)
+    else:
+        kern(*buf, 0, 1, ent_p, ent_ii, ent_r, meta, rw, x3, np.zeros((1, 6)), np.zeros((6, kernels.LANES)))
+    ir = kern.inspect_llvm(kern.signatures[0])
+    assert re.search(r"<\d+ x double>", ir), "the lane loop did not vectorise"
