@@ -433,7 +433,7 @@ def _general_line(ind: str) -> list[str]:
 
 def _body_velocity(ind: str) -> list[str]:
     """u_s of the plane's slots from the rigid motion of its entries' particles, into the plane buffers
-    (zeroed at the slots before): kernels.body_velocity_plane, one call per plane."""
+    (zero at the plane's start): kernels.body_velocity_plane, one call per plane."""
     return [f"{ind}body_velocity_plane(sx, sy, sz, eptr[x], eptr[x + 1], ent_p, ent_ii, ent_r, rmeta, rw, "
             "bx, bv, bom)"]
 

@@ -169,8 +169,8 @@ class Fluid:
         # likewise the rigid-body arguments without bodies (psm.PSMField.attach_bodies' types)
         i8, z3 = np.zeros(0, np.int64), np.zeros((0, 3))
         self._no_bodies = (False, z3, z3, z3, np.zeros(shape[0] + 1, np.int64), i8, i8,
-                           np.zeros((0, 2), np.int64), np.zeros((0, 3), np.int32), np.zeros((0, 8)),
-                           np.zeros((0, 6)))
+                           np.zeros((0, 2), np.int64), np.zeros((0, 3), np.int32),
+                           np.zeros((0, kernels.LANES)), np.zeros((0, 6)))
         self.set_equilibrium(1.0, (0.0, 0.0, 0.0))
 
     def set_face_density(self, face: str, rho: float) -> None:

@@ -589,9 +589,9 @@ def _reflect_line(buf, out, x, ys, z, shape, ci, c, w, opp, face_kind, face_val,
 @njit(**EXACT_OPTIONS)
 def body_velocity_plane(sx, sy, sz, e0, e1, ent_p, ent_ii, ent_r, meta, rw, bx, bv, bom):
     """u_s of a plane's slots from the rigid motion of its entries e0 <= e < e1, added into the plane
-    buffers (zeroed at the slots before; psm.body_runs: entry e's runs ent_r[e, 0] <= r < ent_r[e, 1],
-    run r on the cells meta[r, 0] + t, shares
-    rw[r, t], padded lanes share 0 and add an exact zero): u_s,c = sum_p w_pc (v_p + omega_p x (x_c -
+    buffers (zero at the plane's start; psm.body_runs: entry e's runs ent_r[e, 0] <= r < ent_r[e, 1],
+    run r on the cells meta[r, 0] + t, shares rw[r, t], padded lanes share 0 and add an exact
+    zero): u_s,c = sum_p w_pc (v_p + omega_p x (x_c -
     x_p)). With x_c - x_p = (cx, j + y0, k + z0) on an entry, u_p = a + (wy k - wz j, -wx k, wx j) and a
     once per entry: per pair the sums of solid_fraction._update_velocity, in its order (no fastmath:
     the same bits). A run is LANES wide: its lane loop vectorises with no remainder (runs of the
