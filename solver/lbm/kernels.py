@@ -439,6 +439,7 @@ def _reflect(buf, out, x, y, shape, ci, c, w, opp, face_kind, face_val, prm, rho
     # a literal argument compiles the callee once more, for Literal[int](0)
     pofd = np.empty((3, nz), buf.dtype)
     one = np.empty(1, np.int64)  # the link of each _reflect_links call
+    n_one = np.int64(1)  # its link count: a variable (a literal 1 compiled _reflect_links twice more)
     flux = False  # pofd filled at the row's first pressure link (kind 2), not for walls only
     for a in range(1, Q):
         one[0] = a
@@ -450,7 +451,7 @@ def _reflect(buf, out, x, y, shape, ci, c, w, opp, face_kind, face_val, prm, rho
             _off_diagonal_flux(buf, c, pofd)
             flux = True
         if k != 0 and nz > 2:
-            _reflect_links(buf, out, one, 1, opp, z_row + 1, nz - 1, k, fc, c, w, face_val, prm, rho, ux, uy,
+            _reflect_links(buf, out, one, n_one, opp, z_row + 1, nz - 1, k, fc, c, w, face_val, prm, rho, ux, uy,
                            uz, usq, pofd)
         for z in (0, nz - 1):
             k2, fc2 = _link_kind(xn, yn, z + cz, nx, ny, nz, face_kind)
@@ -458,7 +459,7 @@ def _reflect(buf, out, x, y, shape, ci, c, w, opp, face_kind, face_val, prm, rho
                 _off_diagonal_flux(buf, c, pofd)
                 flux = True
             if k2 != 0:
-                _reflect_links(buf, out, one, 1, opp, z, z + 1, k2, fc2, c, w, face_val, prm, rho, ux, uy, uz,
+                _reflect_links(buf, out, one, n_one, opp, z, z + 1, k2, fc2, c, w, face_val, prm, rho, ux, uy, uz,
                                usq, pofd)
             if nz == 1:
                 break
@@ -571,7 +572,7 @@ def _reflect_line(buf, out, x, ys, z, shape, ci, c, w, opp, face_kind, face_val,
     for i in range(npart):
         if parts[0, i] < 0:  # taken by an earlier group
             continue
-        nl = 0
+        nl = np.int64(0)  # not a literal 0: the call below would compile for Literal[int](0) too
         for m in range(i, npart):
             if (parts[0, m] >= 0 and parts[1, m] == parts[1, i] and parts[2, m] == parts[2, i]
                     and parts[3, m] == parts[3, i] and parts[4, m] == parts[4, i]):

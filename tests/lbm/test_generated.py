@@ -152,3 +152,21 @@ def test_rigid_body_lane_loops_vectorise(name):
         kern(*buf, 0, 1, ent_p, ent_ii, ent_r, meta, rw, x3, np.zeros((1, 6)), np.zeros((6, kernels.LANES)))
     ir = kern.inspect_llvm(kern.signatures[0])
     assert re.search(r"<\d+ x double>", ir), "the lane loop did not vectorise"
+
+
+def test_general_path_compiles_no_literal_signature():
+    """A literal argument (``f(..., 1, ...)`` or a counter started at ``0``) makes Numba compile the
+    callee once more for ``Literal[int](1)`` / ``Literal[int](0)``: _reflect_links had three
+    signatures, ~1.7 s of the cold compile (session 21, measured). After stepping a lattice with
+    walls and pressure faces (every general-path kernel runs), no kernel of kernels.py has a literal
+    in its signature."""
+    from solver.lbm import Fluid, kernels
+
+    W = ("wall", (0.0, 0.0, 0.0))
+    faces = {"x-": W, "x+": ("wall", (0.0, 0.01, 0.0)), "z-": ("pressure", 1.01), "z+": ("pressure", 0.99)}
+    fl = Fluid((6, 5, 8), stencil="D3Q15", collision="TRT", tau=0.7, precision="float64", faces=faces)
+    fl.step(2)
+    lit = {name: [s for s in d.signatures if "Literal" in str(s)]
+           for name, d in vars(kernels).items() if hasattr(d, "signatures")}
+    assert kernels._reflect_links.signatures, "the walls and pressure faces did not reach _reflect_links"
+    assert not any(lit.values()), {k: v for k, v in lit.items() if v}
