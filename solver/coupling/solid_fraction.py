@@ -214,7 +214,7 @@ def _count_pairs(x, r, ptr, ent_p, ent_ii, shape, periodic, method, ent_cap):
 
 
 @njit(cache=True, parallel=True, fastmath=True)
-def _fill_planes(index, x, r, v, w, ptr, ent_p, ent_ii, ent_off, periodic, method, sa, sb,
+def _fill_planes(index, x, r, v, w, moving, ptr, ent_p, ent_ii, ent_off, periodic, method, sa, sb,
                  raw, mom, own, jk, nslot, ent_n, pair_slot, pair_w, pair_j, pair_k):
     """Pass 1, parallel over x-planes (plane i is written by one thread only): visit each entry's
     candidate cells once, give new cells a plane-local slot (first-touch order), accumulate
@@ -222,7 +222,9 @@ def _fill_planes(index, x, r, v, w, ptr, ent_p, ent_ii, ent_off, periodic, metho
 
     Plane i's slots live in the work buffers from ``ent_off[ptr[i]]`` on (a plane has no more slots
     than pairs); each entry's pairs from ``ent_off[e]`` on, ``ent_n[e]`` of them. A slot's first touch
-    stores its sums, later ones add (most cells have one owner: 9 % off the bed's map, same bits)."""
+    stores its sums, later ones add (most cells have one owner: 9 % off the bed's map, same bits).
+    ``moving`` False: the particles are at rest (no v, w given), the velocity sums are skipped (the
+    coupled step forms u_s inside the LBM step: 9 % off this pass on the bed, measured)."""
     nx, ny, nz = index.shape
     w2 = 1.0 / sa.shape[0]
     for i in prange(nx):
@@ -255,10 +257,6 @@ def _fill_planes(index, x, r, v, w, ptr, ent_p, ent_ii, ent_off, periodic, metho
                     ph = _phi_row_cell(method, cx, cy, cz, rp, hz, hmin, hmax, w2)
                     if ph > 0.0:
                         sl = index[i, j, k]
-                        # rigid-body velocity v + omega x (x_c - x_p)
-                        mx = ph * (vx + wy * cz - wz * cy)
-                        my = ph * (vy + wz * cx - wx * cz)
-                        mz = ph * (vz + wx * cy - wy * cx)
                         if sl < 0:  # first touch: store (most cells have one owner)
                             sl = ns
                             ns += 1
@@ -267,16 +265,23 @@ def _fill_planes(index, x, r, v, w, ptr, ent_p, ent_ii, ent_off, periodic, metho
                             jk[t] = j * nz + k
                             raw[t] = ph
                             own[t] = 1
-                            mom[t, 0] = mx
-                            mom[t, 1] = my
-                            mom[t, 2] = mz
                         else:
                             t = sbase + sl
                             raw[t] += ph
                             own[t] += 1
-                            mom[t, 0] += mx
-                            mom[t, 1] += my
-                            mom[t, 2] += mz
+                        if moving:
+                            # rigid-body velocity v + omega x (x_c - x_p), weighted by phi
+                            mx = ph * (vx + wy * cz - wz * cy)
+                            my = ph * (vy + wz * cx - wx * cz)
+                            mz = ph * (vz + wx * cy - wy * cx)
+                            if own[t] == 1:
+                                mom[t, 0] = mx
+                                mom[t, 1] = my
+                                mom[t, 2] = mz
+                            else:
+                                mom[t, 0] += mx
+                                mom[t, 1] += my
+                                mom[t, 2] += mz
                         pair_slot[q] = sl
                         pair_w[q] = ph
                         pair_j[q] = jj
@@ -290,11 +295,11 @@ def _fill_planes(index, x, r, v, w, ptr, ent_p, ent_ii, ent_off, periodic, metho
 
 
 @njit(cache=True, parallel=True)
-def _compact(index_flat, shape, ptr, ent_off, ent_n, nslot, offs, raw, mom, own, jk, pair_slot, pair_w,
-             phi, phi_sum, us, owners, slot_cell):
+def _compact(index_flat, shape, ptr, ent_off, ent_n, nslot, offs, raw, mom, moving, own, jk, pair_slot,
+             pair_w, phi, phi_sum, us, owners, slot_cell):
     """Pass 2: plane-local slots to their global place (prefix ``offs``), phi = min(sum, 1), u_s =
-    fraction-weighted mean, pair slot numbers made global and pair phi turned into the share
-    w_pc = phi_pc / sum_q phi_qc (exactly 1 for a cell touched once)."""
+    fraction-weighted mean (0 if not ``moving``), pair slot numbers made global and pair phi turned
+    into the share w_pc = phi_pc / sum_q phi_qc (exactly 1 for a cell touched once)."""
     nx, ny, nz = shape
     for i in prange(nx):
         sbase = ent_off[ptr[i]]
@@ -309,10 +314,15 @@ def _compact(index_flat, shape, ptr, ent_off, ent_n, nslot, offs, raw, mom, own,
             phi_sum[g] = s
             phi[g] = min(s, 1.0)
             owners[g] = own[t]
-            inv = 1.0 / s
-            us[g, 0] = mom[t, 0] * inv
-            us[g, 1] = mom[t, 1] * inv
-            us[g, 2] = mom[t, 2] * inv
+            if moving:
+                inv = 1.0 / s
+                us[g, 0] = mom[t, 0] * inv
+                us[g, 1] = mom[t, 1] * inv
+                us[g, 2] = mom[t, 2] * inv
+            else:
+                us[g, 0] = 0.0
+                us[g, 1] = 0.0
+                us[g, 2] = 0.0
         for e in range(ptr[i], ptr[i + 1]):
             for q in range(ent_off[e], ent_off[e] + ent_n[e]):
                 sl = pair_slot[q]
@@ -529,7 +539,10 @@ class SolidMapper:
         angular velocity ``w`` (N, 3), all in lattice units (cell i spans [i, i + 1)).
 
         The returned list shares ``index`` and its arrays with the mapper: valid until the next ``map``.
+        Without ``v`` and ``w`` the spheres are at rest: u_s = 0, and the velocity sums are skipped (the
+        coupled step, which forms u_s from the particles' motion inside the LBM step, maps so).
         """
+        moving = v is not None or w is not None
         x = np.ascontiguousarray(x, dtype=np.float64).reshape(-1, 3)
         n = x.shape[0]
         r = np.ascontiguousarray(r, dtype=np.float64).reshape(n)
@@ -557,14 +570,14 @@ class SolidMapper:
         b.ensure(int(ent_off[-1]))
         nslot = np.empty(nx, dtype=np.int64)
         ent_n = np.empty(ne, dtype=np.int64)
-        _fill_planes(self.index, x, r, v, w, ptr, ent_p, ent_ii, ent_off, per, self.method, self._sa,
+        _fill_planes(self.index, x, r, v, w, moving, ptr, ent_p, ent_ii, ent_off, per, self.method, self._sa,
                      self._sb, b.raw, b.mom, b.own, b.jk, nslot, ent_n, b.pair_slot, b.pair_w, b.pair_j,
                      b.pair_k)
         offs = np.zeros(nx + 1, dtype=np.int64)
         np.cumsum(nslot, out=offs[1:])
         m = int(offs[-1])
-        _compact(self._index_flat, self.shape, ptr, ent_off, ent_n, nslot, offs, b.raw, b.mom, b.own, b.jk,
-                 b.pair_slot, b.pair_w, b.phi, b.phi_sum, b.us, b.owners, b.slot_cell)
+        _compact(self._index_flat, self.shape, ptr, ent_off, ent_n, nslot, offs, b.raw, b.mom, moving, b.own,
+                 b.jk, b.pair_slot, b.pair_w, b.phi, b.phi_sum, b.us, b.owners, b.slot_cell)
         self._m = m
         return SolidList(self.index, b.phi[:m], b.us[:m], b.phi_sum[:m], b.owners[:m], b.slot_cell[:m],
                          x.copy(), r.copy(), self.periodic, self.method, self.nsub, ent_p, ent_ii, ent_off,

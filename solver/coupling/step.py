@@ -2,8 +2,9 @@
 
 Order of operations of one LBM step ``n -> n + 1`` (lattice time step ``dt``):
 
-1. **map** phi and u_s from the particle state at ``t_n`` (:mod:`solver.coupling.solid_fraction`;
-   done at the end of the previous step, or at start-up);
+1. **map** phi from the particle positions at ``t_n`` (:mod:`solver.coupling.solid_fraction`, the
+   (particle, cell) pairs and their shares; done at the end of the previous step, or at start-up);
+   the mapper's own u_s sums are skipped (it maps spheres at rest), u_s is formed in step 2;
 2. **collide-stream with PSM**: one LBM step on the solid list as a ``solver.lbm.psm.PSMField``
    (its slots in x-plane order, B per slot from phi) with the particles attached as rigid bodies
    (``PSMField.attach_bodies``): each plane copies its slots' B into buffers in cache, forms u_s
@@ -168,11 +169,12 @@ class CoupledStep:
         x = u.to_lattice(p.position, "length") if x_lattice is None else np.asarray(x_lattice, float)
         v = u.to_lattice(p.velocity, "velocity")
         w = u.to_lattice(p.angular_velocity, "angular_velocity")
-        s = self.mapper.map(x, u.to_lattice(p.radius, "length"), v, w)
+        # phi only (no v, w: the mapper's own u_s is not read, so its velocity sums are skipped)
+        s = self.mapper.map(x, u.to_lattice(p.radius, "length"))
         self.remaps += 1
         # the LBM's field: the list's slots (x-plane order), B from phi; u_s at every step from the
-        # particles' rigid motion on this map (one formula whether or not phi was re-mapped: the
-        # mapper's own u_s is not read), the loads summed per entry within the step
+        # particles' rigid motion on this map (one formula whether or not phi was re-mapped), the
+        # loads summed per entry within the step
         self.field.attach_slots(s.plane_offs, s.slot_cell, s.phi, s.u_s, self._exchange_buffer(s.n_slots))
         ne = s.ent_p.shape[0]
         if self._part6.shape[0] < ne:

@@ -152,3 +152,24 @@ def test_velocity_update_on_a_standing_map_equals_a_fresh_map(method):
     assert (s.owners > 1).any()
     np.testing.assert_array_equal(s.index, fresh.index)
     np.testing.assert_allclose(s.u_s, fresh.u_s, rtol=0, atol=1e-15)
+
+
+def test_map_without_velocities_is_the_same_geometry_at_rest():
+    """A map without v and w (the coupled step's: it forms u_s inside the LBM step) skips the velocity
+    sums: slots, phi, pairs and shares are those of a map with velocities bit for bit, and u_s is 0
+    (spheres at rest) -- also after a map of moving spheres on the same mapper left its sums."""
+    shape, periodic = (20, 18, 16), (True, True, False)
+    rng = np.random.default_rng(5)
+    x = np.array([[3.0, 9.0, 8.0], [8.2, 9.1, 8.3], [18.5, 2.0, 7.7]])
+    r = np.full(3, 3.0)
+    moving = SolidMapper(shape, periodic).map(x, r, rng.normal(0, 0.01, (3, 3)), rng.normal(0, 0.002, (3, 3)))
+    mp = SolidMapper(shape, periodic)
+    mp.map(x + 0.3, r, rng.normal(0, 0.01, (3, 3)), rng.normal(0, 0.002, (3, 3)))
+    rest = mp.map(x, r)
+    assert (rest.owners > 1).any() and np.abs(moving.u_s).max() > 0
+    for name in ("index", "phi", "phi_sum", "owners", "slot_cell", "ent_n"):
+        np.testing.assert_array_equal(getattr(rest, name), getattr(moving, name), err_msg=name)
+    used = np.concatenate([np.arange(o, o + n) for o, n in zip(rest.ent_off, rest.ent_n)])  # gaps between
+    for name in ("pair_slot", "pair_w", "pair_j", "pair_k"):  # entries are unused
+        np.testing.assert_array_equal(getattr(rest, name)[used], getattr(moving, name)[used], err_msg=name)
+    assert not rest.u_s.any()
