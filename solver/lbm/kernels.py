@@ -451,16 +451,16 @@ def _reflect(buf, out, x, y, shape, ci, c, w, opp, face_kind, face_val, prm, rho
             _off_diagonal_flux(buf, c, pofd)
             flux = True
         if k != 0 and nz > 2:
-            _reflect_links(buf, out, one, n_one, opp, z_row + 1, nz - 1, k, fc, c, w, face_val, prm, rho, ux, uy,
-                           uz, usq, pofd)
+            _reflect_links(buf, out, one, n_one, opp, z_row + 1, nz - 1, k, fc, c, w, face_val, prm, rho, ux,
+                           uy, uz, usq, pofd)
         for z in (0, nz - 1):
             k2, fc2 = _link_kind(xn, yn, z + cz, nx, ny, nz, face_kind)
             if k2 == 2 and not flux:
                 _off_diagonal_flux(buf, c, pofd)
                 flux = True
             if k2 != 0:
-                _reflect_links(buf, out, one, n_one, opp, z, z + 1, k2, fc2, c, w, face_val, prm, rho, ux, uy, uz,
-                               usq, pofd)
+                _reflect_links(buf, out, one, n_one, opp, z, z + 1, k2, fc2, c, w, face_val, prm, rho, ux, uy,
+                               uz, usq, pofd)
             if nz == 1:
                 break
 

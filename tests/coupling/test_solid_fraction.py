@@ -169,7 +169,7 @@ def test_map_without_velocities_is_the_same_geometry_at_rest():
     assert (rest.owners > 1).any() and np.abs(moving.u_s).max() > 0
     for name in ("index", "phi", "phi_sum", "owners", "slot_cell", "ent_n"):
         np.testing.assert_array_equal(getattr(rest, name), getattr(moving, name), err_msg=name)
-    used = np.concatenate([np.arange(o, o + n) for o, n in zip(rest.ent_off, rest.ent_n)])  # gaps between
-    for name in ("pair_slot", "pair_w", "pair_j", "pair_k"):  # entries are unused
+    used = np.concatenate([np.arange(o, o + n) for o, n in zip(rest.ent_off[:-1], rest.ent_n, strict=True)])
+    for name in ("pair_slot", "pair_w", "pair_j", "pair_k"):  # (the gaps between entries unused)
         np.testing.assert_array_equal(getattr(rest, name)[used], getattr(moving, name)[used], err_msg=name)
     assert not rest.u_s.any()
