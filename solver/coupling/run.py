@@ -281,7 +281,7 @@ def build(scene: Scene, out_path: str | os.PathLike = "run.nc", threads: int | N
     # hydrodynamic-radius offset (lattice cells, Ladd 1994), once the scene numerics carry it
     offset = float(getattr(scene.numerics, "hydrodynamic_radius_offset_cells", 0.0) or 0.0)
     mapper = SolidMapper(num.grid_shape, scene.domain.faces.periodic(), scene.numerics.solid_fraction,
-                         radius_offset=offset, us_dtype=fluid.dtype)
+                         radius_offset=offset, us_dtype=fluid.dtype, runs=True)
     coupled = CoupledStep(fluid, particles, units, mapper, num.dem_substeps, scene.numerics.force_averaging,
                           scene.numerics.remap_displacement_cells)
     return num, units, coupled, particles

@@ -41,7 +41,7 @@ from dataclasses import dataclass
 import numpy as np
 from numba import njit, prange
 
-from solver.lbm.psm import U_S_MAX
+from solver.lbm.psm import LANES, U_S_MAX, RunBuffers
 
 __all__ = [
     "METHODS",
@@ -296,11 +296,16 @@ def _fill_planes(index, x, r, v, w, moving, ptr, ent_p, ent_ii, ent_off, periodi
 
 @njit(cache=True, parallel=True)
 def _compact(index_flat, shape, ptr, ent_off, ent_n, nslot, offs, raw, mom, moving, own, jk, pair_slot,
-             pair_w, phi, phi_sum, us, owners, slot_cell):
+             pair_w, pair_j, pair_k, phi, phi_sum, us, owners, slot_cell, runs, ent_r, meta, rw):
     """Pass 2: plane-local slots to their global place (prefix ``offs``), phi = min(sum, 1), u_s =
     fraction-weighted mean (0 if not ``moving``), pair slot numbers made global and pair phi turned
-    into the share w_pc = phi_pc / sum_q phi_qc (exactly 1 for a cell touched once)."""
+    into the share w_pc = phi_pc / sum_q phi_qc (exactly 1 for a cell touched once).
+
+    With ``runs``, the same pass over the pairs also cuts them into the LBM step's rigid-body runs
+    (``ent_r``, ``meta``, ``rw``: solver.lbm.psm.body_runs's output and rule, the plane cell from
+    the slot's ``jk``; the bed's map 0.35 ms faster than the separate pass, measured)."""
     nx, ny, nz = shape
+    lanes = rw.shape[1]
     for i in prange(nx):
         sbase = ent_off[ptr[i]]
         off = offs[i]
@@ -324,11 +329,43 @@ def _compact(index_flat, shape, ptr, ent_off, ent_n, nslot, offs, raw, mom, movi
                 us[g, 1] = 0.0
                 us[g, 2] = 0.0
         for e in range(ptr[i], ptr[i + 1]):
-            for q in range(ent_off[e], ent_off[e] + ent_n[e]):
+            q0 = ent_off[e]
+            if not runs:
+                for q in range(q0, q0 + ent_n[e]):
+                    sl = pair_slot[q]
+                    t = sbase + sl
+                    pair_w[q] = 1.0 if own[t] == 1 else pair_w[q] / raw[t]
+                    pair_slot[q] = sl + off
+                continue
+            # a pair starts a run when it is its entry's first, when the run is full, or when it is
+            # not the next cell of the previous pair's row (psm._runs); runs stored from q0 on
+            r, lane = q0 - 1, lanes
+            pj = pk = pc = np.int64(-2)
+            for q in range(q0, q0 + ent_n[e]):
                 sl = pair_slot[q]
                 t = sbase + sl
-                pair_w[q] = 1.0 if own[t] == 1 else pair_w[q] / raw[t]
+                wq = 1.0 if own[t] == 1 else pair_w[q] / raw[t]
+                pair_w[q] = wq
                 pair_slot[q] = sl + off
+                c = np.int64(jk[t])
+                j, k = np.int64(pair_j[q]), np.int64(pair_k[q])
+                if lane == lanes or j != pj or k != pk + 1 or c != pc + 1:
+                    if r >= q0:
+                        for tt in range(lane, lanes):  # the previous run's padding
+                            rw[r, tt] = 0.0
+                    r += 1
+                    lane = 0
+                    meta[r, 0] = c
+                    meta[r, 1] = j
+                    meta[r, 2] = k
+                rw[r, lane] = wq
+                lane += 1
+                pj, pk, pc = j, k, c
+            if r >= q0:
+                for tt in range(lane, lanes):
+                    rw[r, tt] = 0.0
+            ent_r[e, 0] = q0
+            ent_r[e, 1] = r + 1
 
 
 @njit(cache=True, parallel=True, error_model="numpy")
@@ -419,6 +456,8 @@ class SolidList:
     unwrapped x-plane ``ent_ii[e]``; its pairs ``q`` in ``[ent_off[e], ent_off[e] + ent_n[e])`` hold
     the slot ``pair_slot[q]``, the share ``pair_w[q]`` = phi_pc / sum_q phi_qc and the unwrapped cell
     indices ``pair_j[q]``, ``pair_k[q]``; particle p's entries are ``part_ent[part_ptr[p]:part_ptr[p+1]]``.
+    ``runs``: the pairs as the LBM step's rigid-body runs, ``(ent_r, meta, w)`` of
+    :func:`solver.lbm.psm.body_runs` (a mapper made with ``runs=True``; else None).
     ``x``, ``r`` (lattice) are the state it was built from. Arrays are views of the mapper's buffers:
     the list is valid until the mapper's next ``map``.
     """
@@ -446,6 +485,7 @@ class SolidList:
     pair_k: np.ndarray
     ptr: np.ndarray
     plane_offs: np.ndarray
+    runs: tuple | None = None
 
     @property
     def n_slots(self) -> int:
@@ -502,11 +542,13 @@ class SolidMapper:
     ``method``: ``"linear"`` or ``"overlap"``; ``periodic``: 3 bools; ``subsamples``: n for the
     overlap sub-sampling (n x n chords per cell column); ``radius_offset``: lattice cells added to
     every radius when mapping (a hydrodynamic-radius calibration, Ladd 1994; default 0 = none);
-    ``us_dtype``: the dtype of u_s, the lattice's population dtype (computed in float64, stored once).
+    ``us_dtype``: the dtype of u_s, the lattice's population dtype (computed in float64, stored once);
+    ``runs``: also cut each map's pairs into the LBM step's rigid-body runs (``SolidList.runs``, for
+    :meth:`solver.lbm.psm.PSMField.attach_bodies`), in the compaction pass.
     """
 
     def __init__(self, shape, periodic, method: str = "overlap", subsamples: int = DEFAULT_SUBSAMPLES,
-                 radius_offset: float = 0.0, us_dtype=np.float64):
+                 radius_offset: float = 0.0, us_dtype=np.float64, runs: bool = False):
         if method not in METHODS:
             raise ValueError(f"solid_fraction method={method!r} unknown; use one of {sorted(METHODS)}")
         if int(subsamples) < 1:
@@ -528,6 +570,9 @@ class SolidMapper:
         self._buf = _Buffers(us_dtype)
         self._buf.ensure(1)
         self._m = 0
+        self.runs = bool(runs)
+        self._run_buffers = RunBuffers()
+        self._no_runs = (np.empty((0, 2), np.int64), np.empty((0, 3), np.int32), np.empty((0, LANES)))
 
     @property
     def us_dtype(self) -> np.dtype:
@@ -576,12 +621,19 @@ class SolidMapper:
         offs = np.zeros(nx + 1, dtype=np.int64)
         np.cumsum(nslot, out=offs[1:])
         m = int(offs[-1])
+        if self.runs:  # an entry's runs from its first pair's index on (psm.body_runs)
+            meta, rw = self._run_buffers.runs(int(ent_off[ne - 1] + ent_n[ne - 1]) if ne else 0)
+            runs = (np.empty((ne, 2), np.int64), meta, rw)
+        else:
+            runs = None
         _compact(self._index_flat, self.shape, ptr, ent_off, ent_n, nslot, offs, b.raw, b.mom, moving, b.own,
-                 b.jk, b.pair_slot, b.pair_w, b.phi, b.phi_sum, b.us, b.owners, b.slot_cell)
+                 b.jk, b.pair_slot, b.pair_w, b.pair_j, b.pair_k, b.phi, b.phi_sum, b.us, b.owners,
+                 b.slot_cell, self.runs, *(runs or self._no_runs))
         self._m = m
         return SolidList(self.index, b.phi[:m], b.us[:m], b.phi_sum[:m], b.owners[:m], b.slot_cell[:m],
                          x.copy(), r.copy(), self.periodic, self.method, self.nsub, ent_p, ent_ii, ent_off,
-                         ent_n, part_ptr, part_ent, b.pair_slot, b.pair_w, b.pair_j, b.pair_k, ptr, offs)
+                         ent_n, part_ptr, part_ent, b.pair_slot, b.pair_w, b.pair_j, b.pair_k, ptr, offs,
+                         runs)
 
     @staticmethod
     def check_motion(solid: SolidList, v, w) -> tuple[np.ndarray, np.ndarray]:

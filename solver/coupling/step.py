@@ -181,7 +181,7 @@ class CoupledStep:
             self._part6 = np.empty((max(int(1.5 * ne), 1024), 6))
         self._set_motion(s, v, w)
         self.field.attach_bodies(s.x, self._v, self._w, s.ptr, s.ent_p, s.ent_ii, s.ent_off, s.ent_n,
-                                 s.pair_slot, s.pair_w, s.pair_j, s.pair_k, self._part6[:ne])
+                                 s.pair_slot, s.pair_w, s.pair_j, s.pair_k, self._part6[:ne], runs=s.runs)
         return s
 
     def _set_motion(self, s: SolidList, v, w) -> None:

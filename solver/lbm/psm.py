@@ -191,6 +191,20 @@ def _runs(ptr, ent_off, ent_n, pair_slot, pair_w, pair_j, pair_k, slot_cell, npl
             ent_r[e, 1] = r + 1
 
 
+@njit(cache=True)
+def _first_run_outside(ent_r, meta, npl):
+    """The first entry with a run outside the rows of ``meta`` or starting outside the plane's
+    ``npl`` cells (the step's plane buffers hold npl + LANES), else -1 (~0.1 ms on the bed's 34 000
+    runs: a parallel pass saved 20 us of it, measured)."""
+    for e in range(ent_r.shape[0]):
+        if ent_r[e, 0] < 0 or ent_r[e, 1] < ent_r[e, 0] or ent_r[e, 1] > meta.shape[0]:
+            return e
+        for r in range(ent_r[e, 0], ent_r[e, 1]):
+            if meta[r, 0] < 0 or meta[r, 0] >= npl:
+                return e
+    return -1
+
+
 class RunBuffers:
     """The output arrays of :func:`body_runs`, kept between maps and grown as needed (fresh arrays of a
     few MB at every map cost their page faults: the bed's runs took 2.5 ms a map in the coupled step
@@ -289,7 +303,7 @@ class PSMField:
         self.bodies = None  # a new slot list: its rigid bodies (if any) attached again after it
 
     def attach_bodies(self, x, v, w, ptr, ent_p, ent_ii, ent_off, ent_n, pair_slot, pair_w, pair_j, pair_k,
-                      part6) -> None:
+                      part6, runs=None) -> None:
         """The attached slots are cells of rigid spheres (module docstring): ``x`` (N, 3) the centres
         the slots were mapped from, ``v``, ``w`` (N, 3) velocity and spin, all lattice units and read
         at each step (update them in place); the mapper's entries and pairs for these slots
@@ -298,7 +312,9 @@ class PSMField:
         and torque on its particle (lattice units, torque about the mapped centre). The slots' u_s
         and exchange are then unused until :meth:`attach_slots` detaches the bodies. The pairs are
         cut here into the runs the step reads (:func:`body_runs`); a pair whose slot is not in its
-        entry's plane is an error."""
+        entry's plane is an error. ``runs``: those runs already cut, ``(ent_r, meta, w)`` (the
+        mapper's, ``SolidList.runs`` of the same map: the cut is then skipped; checked here only for
+        runs inside the plane buffers)."""
         nx = self.shape[0]
         ne = int(ent_p.shape[0])
         n = int(x.shape[0]) if x.ndim == 2 else -1
@@ -325,8 +341,20 @@ class PSMField:
         npl = self.shape[1] * self.shape[2]
         if npl >= 2**31 - LANES:
             raise ValueError(f"attach_bodies: {npl} cells a plane do not fit the runs' int32 cells")
-        ent_r, meta, rw, bad = body_runs(ptr, ent_off, ent_n, pair_slot, pair_w, pair_j, pair_k,
-                                         self.slot_cell, npl, self._run_buffers)
+        if runs is None:
+            ent_r, meta, rw, bad = body_runs(ptr, ent_off, ent_n, pair_slot, pair_w, pair_j, pair_k,
+                                             self.slot_cell, npl, self._run_buffers)
+        else:
+            ent_r, meta, rw = runs
+            for name, a, dt, cols in (("ent_r", ent_r, np.int64, 2), ("meta", meta, np.int32, 3),
+                                      ("w", rw, np.float64, LANES)):
+                if a.dtype != dt or a.ndim != 2 or a.shape[1] != cols or not a.flags.c_contiguous:
+                    raise ValueError(f"attach_bodies: runs' {name} must be C-contiguous {np.dtype(dt)} "
+                                     f"(n, {cols}), got {a.dtype} {a.shape}")
+            if ent_r.shape[0] != ne or meta.shape[0] != rw.shape[0]:
+                raise ValueError(f"attach_bodies: runs for {ent_r.shape[0]} entries, {meta.shape[0]} / "
+                                 f"{rw.shape[0]} rows of meta / w; the slot list has {ne} entries")
+            bad = _first_run_outside(ent_r, meta, npl)
         if bad >= 0:
             raise ValueError(f"attach_bodies: entry {bad} (particle {ent_p[bad]}) has a pair whose slot is "
                              "not a cell of its plane; attach the mapper's slot list (attach_slots) first")

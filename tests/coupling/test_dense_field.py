@@ -142,3 +142,40 @@ def test_a_pair_outside_its_plane_is_refused():
     with pytest.raises(ValueError, match=f"entry {e} .*not a cell of its plane"):
         fd.attach_bodies(s.x, coupled._v, coupled._w, s.ptr, s.ent_p, s.ent_ii, s.ent_off, s.ent_n, bad,
                          s.pair_w, s.pair_j, s.pair_k, coupled._part6[:len(s.ent_p)])
+
+
+def test_mapper_runs_equal_the_separate_cut():
+    """The coupled step's mapper cuts the pairs into runs in its compaction pass (SolidMapper(...,
+    runs=True), SolidList.runs); they are psm.body_runs's runs of the same list bit for bit (entry
+    ranges, cells, indices, shares, padding), on spheres sharing cells across the periodic z wrap."""
+    from solver.lbm.psm import body_runs
+
+    sc = two_spheres()
+    for sph in sc["particles"]["spheres"]:
+        sph["centre_m"][2] = 0.0
+    _, _, coupled, _ = build(validate(Scene, sc))
+    s, fd = coupled.solid, coupled.field
+    assert s.runs is not None and fd.bodies[6] is s.runs[0]  # the step reads the mapper's runs
+    ent_r, meta, rw, bad = body_runs(s.ptr, s.ent_off, s.ent_n, s.pair_slot, s.pair_w, s.pair_j, s.pair_k,
+                                     fd.slot_cell, fd.shape[1] * fd.shape[2])
+    assert bad == -1
+    np.testing.assert_array_equal(s.runs[0], ent_r)
+    used = np.concatenate([np.arange(a, b) for a, b in ent_r])
+    np.testing.assert_array_equal(s.runs[1][used], meta[used])
+    np.testing.assert_array_equal(s.runs[2][used], rw[used])
+
+
+def test_given_runs_outside_the_plane_are_refused():
+    """attach_bodies with runs given (the mapper's) checks that every run starts inside the plane and
+    its rows exist: a run moved past the plane's cells is refused, naming the entry."""
+    _, _, coupled, _ = build(validate(Scene, periodic_free()))
+    s, fd = coupled.solid, coupled.field
+    ent_r, meta, rw = (a.copy() for a in s.runs)
+    e = int(np.flatnonzero(ent_r[:, 1] > ent_r[:, 0])[0])
+    meta[ent_r[e, 0], 0] = fd.shape[1] * fd.shape[2]  # one past the plane's last cell
+    args = (s.x, coupled._v, coupled._w, s.ptr, s.ent_p, s.ent_ii, s.ent_off, s.ent_n, s.pair_slot, s.pair_w,
+            s.pair_j, s.pair_k, coupled._part6[:len(s.ent_p)])
+    with pytest.raises(ValueError, match=f"entry {e} .*not a cell of its plane"):
+        fd.attach_bodies(*args, runs=(ent_r, meta, rw))
+    with pytest.raises(ValueError, match="runs' meta must be C-contiguous int32"):
+        fd.attach_bodies(*args, runs=(ent_r, meta.astype(np.int64), rw))
