@@ -154,19 +154,31 @@ def test_rigid_body_lane_loops_vectorise(name):
     assert re.search(r"<\d+ x double>", ir), "the lane loop did not vectorise"
 
 
-def test_general_path_compiles_no_literal_signature():
+def test_face_rules_call_reflect_links_without_a_literal():
     """A literal argument (``f(..., 1, ...)`` or a counter started at ``0``) makes Numba compile the
     callee once more for ``Literal[int](1)`` / ``Literal[int](0)``: _reflect_links had three
-    signatures, ~1.7 s of the cold compile (session 21, measured). After stepping a lattice with
-    walls and pressure faces (every general-path kernel runs), no kernel of kernels.py has a literal
-    in its signature."""
+    signatures, ~1.7 s of the cold compile (session 21, measured). Its callers ``_reflect`` (a row) and
+    ``_reflect_line`` (a z-end line) are typed afresh here (copies without the cache, whatever the
+    cache holds: a cached driver brings its callees' code, not their signatures) on a lattice with
+    resting and moving walls and pressure faces; every signature they give _reflect_links is free of
+    literals."""
     from solver.lbm import Fluid, kernels
 
     W = ("wall", (0.0, 0.0, 0.0))
     faces = {"x-": W, "x+": ("wall", (0.0, 0.01, 0.0)), "z-": ("pressure", 1.01), "z+": ("pressure", 0.99)}
-    fl = Fluid((6, 5, 8), stencil="D3Q15", collision="TRT", tau=0.7, precision="float64", faces=faces)
-    fl.step(2)
-    lit = {name: [s for s in d.signatures if "Literal" in str(s)]
-           for name, d in vars(kernels).items() if hasattr(d, "signatures")}
-    assert kernels._reflect_links.signatures, "the walls and pressure faces did not reach _reflect_links"
-    assert not any(lit.values()), {k: v for k, v in lit.items() if v}
+    nx, ny, nz = 6, 5, 8
+    fl = Fluid((nx, ny, nz), stencil="D3Q15", collision="TRT", tau=0.7, precision="float64", faces=faces)
+    reflect = njit(kernels._reflect.py_func)
+    reflect_line = njit(kernels._reflect_line.py_func)
+    rng = np.random.default_rng(0)
+    Q = fl.vs.Q
+    buf, out = rng.uniform(0.01, 0.1, (Q, nz)), rng.uniform(0.01, 0.1, (Q, nz))
+    mom = [np.full(nz, 1.0)] + [rng.uniform(-0.01, 0.01, nz) for _ in range(4)]
+    consts = (fl._ci, fl._c, fl._w, fl._opp, fl.face_kind, fl.face_value, fl._prm)
+    reflect(buf, out, 0, 0, (nx, ny, nz), *consts, *mom)
+    ys = np.arange(1, ny - 1, dtype=np.int64)
+    bl, ol = rng.uniform(0.01, 0.1, (Q, len(ys))), rng.uniform(0.01, 0.1, (Q, len(ys)))
+    reflect_line(bl, ol, 2, ys, 0, (nx, ny, nz), *consts, *[m[: len(ys)].copy() for m in mom])
+    sigs = kernels._reflect_links.signatures
+    assert sigs, "the faces did not reach _reflect_links"
+    assert not [s for s in sigs if "Literal" in str(s)], sigs
