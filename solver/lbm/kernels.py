@@ -599,7 +599,9 @@ def body_velocity_plane(sx, sy, sz, e0, e1, ent_p, ent_ii, ent_r, meta, rw, bx, 
     pairs' own lengths, ~6 on the coupled bench's bed, spent their time in loop overhead). The lane
     count is read from ``rw``'s shape, not the constant: with a constant trip count LLVM unrolls the
     loop fully before the loop vectoriser sees it, and the unrolled lanes stay scalar (0.50 against
-    0.13-0.21 ms for the bed's 34 000 runs on one core, measured)."""
+    0.13-0.21 ms for the bed's 34 000 runs on one core, measured). The lane offset t goes to float64
+    through int32: AVX2 converts packed int32 to double, not int64, which the loop converted lane by
+    lane (the same values; 0.60 -> 0.46 ms for the bed's runs, one core, in a slow phase)."""
     lanes = rw.shape[1]
     for e in range(e0, e1):
         p = ent_p[e]
@@ -617,7 +619,7 @@ def body_velocity_plane(sx, sy, sz, e0, e1, ent_p, ent_ii, ent_r, meta, rw, bx, 
             for t in range(lanes):
                 cl = cl0 + np.uintp(t)
                 wt = rw[r, t]
-                kk = k0 + np.float64(t)
+                kk = k0 + np.float64(np.int32(t))
                 sx[cl] += wt * (ax + wy * kk - wz * jj)
                 sy[cl] += wt * (ay - wx * kk)
                 sz[cl] += wt * (az + wx * jj)
@@ -645,7 +647,7 @@ def body_loads_plane(sx, sy, sz, e0, e1, ent_p, ent_ii, ent_r, meta, rw, bx, par
             for t in range(lanes):
                 cl = cl0 + np.uintp(t)
                 wt = rw[r, t]
-                kk = k0 + np.float64(t)
+                kk = k0 + np.float64(np.int32(t))
                 gx = wt * sx[cl]
                 gy = wt * sy[cl]
                 gz = wt * sz[cl]
