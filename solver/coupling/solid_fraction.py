@@ -54,6 +54,9 @@ __all__ = [
 
 METHODS = {"linear": 0, "overlap": 1}
 LINEAR, OVERLAP = 0, 1
+# fast-math without reassociation: a reassociated sum may be ordered by the run-time alignment of its
+# array, so the same map could differ in the last bit between processes (_phi_row_cell)
+NO_REASSOC = {"nnan", "ninf", "nsz", "arcp", "contract", "afn"}
 DEFAULT_SUBSAMPLES = 4
 
 
@@ -184,10 +187,23 @@ def _phi_row_cell(method, cx, cy, cz, r, hz, hmin, hmax, w2):
         return 0.0
     lo = cz - 0.5
     hi = cz + 0.5
-    acc = 0.0
-    for q in range(hz.shape[0]):
-        acc += max(min(hi, hz[q]) - max(lo, -hz[q]), 0.0)
-    return acc * w2
+    # four partial sums in a fixed order (lane q % 4), added pairwise at the end: the same bits in any
+    # process. A plain sum under reassociation let the vectoriser pick its order at run time (it
+    # peels to the alignment of ``hz``): phi then differed by ~1e-16 between processes, and so, through
+    # the shares, did every coupled run (a run with a cold Numba cache against one with a warm cache).
+    a0 = a1 = a2 = a3 = 0.0
+    nq = hz.shape[0]
+    q = 0
+    while q + 4 <= nq:
+        a0 += max(min(hi, hz[q]) - max(lo, -hz[q]), 0.0)
+        a1 += max(min(hi, hz[q + 1]) - max(lo, -hz[q + 1]), 0.0)
+        a2 += max(min(hi, hz[q + 2]) - max(lo, -hz[q + 2]), 0.0)
+        a3 += max(min(hi, hz[q + 3]) - max(lo, -hz[q + 3]), 0.0)
+        q += 4
+    while q < nq:
+        a0 += max(min(hi, hz[q]) - max(lo, -hz[q]), 0.0)
+        q += 1
+    return ((a0 + a1) + (a2 + a3)) * w2
 
 
 @njit(cache=True, parallel=True)
@@ -213,7 +229,7 @@ def _count_pairs(x, r, ptr, ent_p, ent_ii, shape, periodic, method, ent_cap):
             ent_cap[e] = c
 
 
-@njit(cache=True, parallel=True, fastmath=True)
+@njit(cache=True, parallel=True, fastmath=NO_REASSOC)
 def _fill_planes(index, x, r, v, w, moving, ptr, ent_p, ent_ii, ent_off, periodic, method, sa, sb,
                  raw, mom, own, jk, nslot, ent_n, pair_slot, pair_w, pair_j, pair_k):
     """Pass 1, parallel over x-planes (plane i is written by one thread only): visit each entry's

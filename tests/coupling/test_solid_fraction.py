@@ -173,3 +173,34 @@ def test_map_without_velocities_is_the_same_geometry_at_rest():
     for name in ("pair_slot", "pair_w", "pair_j", "pair_k"):  # (the gaps between entries unused)
         np.testing.assert_array_equal(getattr(rest, name)[used], getattr(moving, name)[used], err_msg=name)
     assert not rest.u_s.any()
+
+
+MAP_CHILD = """
+import sys
+import numpy as np
+from solver.coupling.solid_fraction import map_solid
+rng = np.random.default_rng(3)
+x = rng.uniform(0.0, 24.0, (40, 3))
+sl = map_solid((24, 24, 24), (True, True, False), x, np.full(40, 3.95))
+used = np.concatenate([np.arange(o, o + n) for o, n in zip(sl.ent_off[:-1], sl.ent_n, strict=True)])
+np.save(sys.argv[1], np.concatenate([sl.phi, sl.pair_w[used]]))
+"""
+
+
+def test_map_is_the_same_bits_in_a_cold_and_a_warm_process(tmp_path):
+    """Determinism across processes: the overlap map of the same spheres is bit for bit the same in a
+    process that compiles the mapper (an empty Numba cache) and in one that loads it from the cache.
+    Fails with a reassociated chord sum (session 21: phi differed by 2e-16, and with it every coupled
+    run's shares and trajectories, between a first and a second run of a scene)."""
+    import os
+    import subprocess
+    import sys
+
+    env = dict(os.environ, NUMBA_CACHE_DIR=str(tmp_path / "cache"))
+    out = []
+    for k in ("cold", "warm"):
+        f = tmp_path / f"{k}.npy"
+        subprocess.run([sys.executable, "-c", MAP_CHILD, str(f)], env=env, check=True)
+        out.append(np.load(f))
+    assert out[0].size > 1000
+    np.testing.assert_array_equal(out[0], out[1])
