@@ -84,7 +84,9 @@ def test_killed_seep_run_resumes_to_the_uninterrupted_result(tiny, tmp_path):
     """Kill `python -m solver run` with SIGKILL after a checkpoint, rerun: the result equals an
     uninterrupted run's bitwise (same thread count)."""
     scene = yaml.safe_load((tiny["out"] / "runs" / "1.200" / "scene.yaml").read_text())
-    scene["run"]["duration_s"] = 0.08
+    # long enough that the run is still stepping when the first checkpoint appears: it is killed
+    # at once (the checkpoint is written atomically), and a completed run removes its checkpoint
+    scene["run"]["duration_s"] = 0.3
     scene["run"]["output_interval_s"] = 0.02
     path = tmp_path / "scene.yaml"
     path.write_text(yaml.safe_dump(scene))
@@ -98,8 +100,7 @@ def test_killed_seep_run_resumes_to_the_uninterrupted_result(tiny, tmp_path):
                              "--checkpoint-every", "0"], env=env, stderr=subprocess.PIPE, text=True)
     deadline = time.time() + 120
     while not ckpt.exists() and time.time() < deadline and proc.poll() is None:
-        time.sleep(0.05)
-    time.sleep(0.5)
+        time.sleep(0.01)
     killed = proc.poll() is None
     if killed:
         proc.send_signal(signal.SIGKILL)
