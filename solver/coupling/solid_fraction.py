@@ -41,7 +41,7 @@ from dataclasses import dataclass
 import numpy as np
 from numba import njit, prange
 
-from solver.lbm.psm import LANES, U_S_MAX, RunBuffers
+from solver.lbm.psm import LANES, U_S_MAX, RunBuffers, run_add, run_close
 
 __all__ = [
     "METHODS",
@@ -354,7 +354,7 @@ def _compact(index_flat, shape, ptr, ent_off, ent_n, nslot, offs, raw, mom, movi
                     pair_slot[q] = sl + off
                 continue
             # a pair starts a run when it is its entry's first, when the run is full, or when it is
-            # not the next cell of the previous pair's row (psm._runs); runs stored from q0 on
+            # not the next cell of the previous pair's row (psm.run_add); runs stored from q0 on
             r, lane = q0 - 1, lanes
             pj = pk = pc = np.int64(-2)
             for q in range(q0, q0 + ent_n[e]):
@@ -365,21 +365,9 @@ def _compact(index_flat, shape, ptr, ent_off, ent_n, nslot, offs, raw, mom, movi
                 pair_slot[q] = sl + off
                 c = np.int64(jk[t])
                 j, k = np.int64(pair_j[q]), np.int64(pair_k[q])
-                if lane == lanes or j != pj or k != pk + 1 or c != pc + 1:
-                    if r >= q0:
-                        for tt in range(lane, lanes):  # the previous run's padding
-                            rw[r, tt] = 0.0
-                    r += 1
-                    lane = 0
-                    meta[r, 0] = c
-                    meta[r, 1] = j
-                    meta[r, 2] = k
-                rw[r, lane] = wq
-                lane += 1
+                r, lane = run_add(rw, meta, r, lane, lanes, q0, wq, c, j, k, pj, pk, pc)
                 pj, pk, pc = j, k, c
-            if r >= q0:
-                for tt in range(lane, lanes):
-                    rw[r, tt] = 0.0
+            run_close(rw, r, lane, lanes, q0)
             ent_r[e, 0] = q0
             ent_r[e, 1] = r + 1
 

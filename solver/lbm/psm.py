@@ -150,6 +150,34 @@ def plane_order(index: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
 
 
 
+@njit(cache=True, inline="always")
+def run_add(w, meta, r, lane, lanes, q0, wq, c, j, k, pj, pk, pc):
+    """One pair (share ``wq`` at plane cell ``c`` of row (j, k)) into the runs of its entry, whose runs
+    are stored from row ``q0`` of ``w`` and ``meta``; (r, lane) the current run and its next lane (an
+    entry starts at r = q0 - 1, lane = lanes). The pair starts a run when the run is full (or none
+    is open) or when it is not the next cell of the previous pair's row (pj, pk, pc): another row, a z
+    gap, the periodic wrap of z. Returns the new (r, lane)."""
+    if lane == lanes or j != pj or k != pk + 1 or c != pc + 1:
+        if r >= q0:
+            for t in range(lane, lanes):  # the previous run's padding
+                w[r, t] = 0.0
+        r += 1
+        lane = 0
+        meta[r, 0] = c
+        meta[r, 1] = j
+        meta[r, 2] = k
+    w[r, lane] = wq
+    return r, lane + 1
+
+
+@njit(cache=True, inline="always")
+def run_close(w, r, lane, lanes, q0):
+    """Pad an entry's last run (if it has one) with share 0 after ``run_add``."""
+    if r >= q0:
+        for t in range(lane, lanes):
+            w[r, t] = 0.0
+
+
 @njit(cache=True, parallel=True)
 def _runs(ptr, ent_off, ent_n, pair_slot, pair_w, pair_j, pair_k, slot_cell, npl, ent_r, meta, w, bad):
     """body_runs in one pass, parallel over x-planes. A pair starts a run when it is its entry's first,
@@ -172,21 +200,9 @@ def _runs(ptr, ent_off, ent_n, pair_slot, pair_w, pair_j, pair_k, slot_cell, npl
                     bad[i] = min(bad[i], e)
                     c = 0
                 j, k = np.int64(pair_j[q]), np.int64(pair_k[q])
-                if lane == LANES or q == q0 or j != pj or k != pk + 1 or c != pc + 1:
-                    if r >= q0:
-                        for t in range(lane, LANES):  # the previous run's padding
-                            w[r, t] = 0.0
-                    r += 1
-                    lane = 0
-                    meta[r, 0] = c
-                    meta[r, 1] = j
-                    meta[r, 2] = k
-                w[r, lane] = pair_w[q]
-                lane += 1
+                r, lane = run_add(w, meta, r, lane, LANES, q0, pair_w[q], c, j, k, pj, pk, pc)
                 pj, pk, pc = j, k, c
-            if r >= q0:
-                for t in range(lane, LANES):
-                    w[r, t] = 0.0
+            run_close(w, r, lane, LANES, q0)
             ent_r[e, 0] = q0
             ent_r[e, 1] = r + 1
 
