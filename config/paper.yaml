@@ -1,14 +1,14 @@
 # The paper's scene: 3000 spheres, d = 1 cm, 2700 kg/m^3, gravity-packed in a square walled box,
 # pressure faces at the bottom and top, 20 s of seepage at gradients below and above i_c = 0.987.
 #   snakemake -j2 --configfile config/paper.yaml
-# Expected run time on 2 cores: see README ("The paper's scene") - hours, not minutes: 120 x 120 x 142
-# cells and 3000 particles, 237 000 coupled steps of ~37 ms (2 threads) for 20 s of simulated time:
-# ~2.5-3 h per gradient.
+# Expected run time on 2 cores: see README ("The paper's scene") - an hour or more, not minutes:
+# 120 x 120 x 142 cells and 3000 particles, 237 000 coupled steps for 20 s of simulated time, measured
+# at 61.5 steps/s (2 threads, a fast phase of the VM): ~65 min per gradient, 2-3x that in slow phases.
 study: sand_boiling_paper
 output_dir: results/paper
 gradients: [0.5, 0.9, 1.02, 1.2]
 # The ramp run (README, "The ramp run") is off here: on this scene it is one more job of hours. To see
-# the paper's bed under a rising gradient, uncomment (about 2.5-3 h for 20 s on 2 cores):
+# the paper's bed under a rising gradient, uncomment (about 1-3 h for 20 s on 2 cores):
 # ramp:
 #   gradient_to: 1.2
 #   ramp_s: 20.0
