@@ -2,8 +2,9 @@
 # pressure faces at the bottom and top, 20 s of seepage at gradients below and above i_c = 0.987.
 #   snakemake -j2 --configfile config/paper.yaml
 # Expected run time on 2 cores: see README ("The paper's scene") - an hour or more, not minutes:
-# 120 x 120 x 142 cells and 3000 particles, 237 000 coupled steps for 20 s of simulated time, measured
-# at 61.5 steps/s (2 threads, a fast phase of the VM): ~65 min per gradient, 2-3x that in slow phases.
+# 120 x 120 x 142 cells and 3000 particles, 237 000 coupled steps for 20 s of simulated time; the
+# i = 1.2 run took 1 h 33 min end to end (42.4 steps/s, 2 threads, a fast phase of the VM), i = 0.5
+# ran at 61.5 steps/s: 1-1.5 h per gradient, 2-3x that in slow phases.
 study: sand_boiling_paper
 output_dir: results/paper
 gradients: [0.5, 0.9, 1.02, 1.2]
