@@ -346,15 +346,8 @@ def _compact(index_flat, shape, ptr, ent_off, ent_n, nslot, offs, raw, mom, movi
                 us[g, 2] = 0.0
         for e in range(ptr[i], ptr[i + 1]):
             q0 = ent_off[e]
-            if not runs:
-                for q in range(q0, q0 + ent_n[e]):
-                    sl = pair_slot[q]
-                    t = sbase + sl
-                    pair_w[q] = 1.0 if own[t] == 1 else pair_w[q] / raw[t]
-                    pair_slot[q] = sl + off
-                continue
-            # a pair starts a run when it is its entry's first, when the run is full, or when it is
-            # not the next cell of the previous pair's row (psm.run_add); runs stored from q0 on
+            # with runs: a pair starts a run when it is its entry's first, when the run is full, or
+            # when it is not the next cell of the previous pair's row (psm.run_add); stored from q0 on
             r, lane = q0 - 1, lanes
             pj = pk = pc = np.int64(-2)
             for q in range(q0, q0 + ent_n[e]):
@@ -363,13 +356,15 @@ def _compact(index_flat, shape, ptr, ent_off, ent_n, nslot, offs, raw, mom, movi
                 wq = 1.0 if own[t] == 1 else pair_w[q] / raw[t]
                 pair_w[q] = wq
                 pair_slot[q] = sl + off
-                c = np.int64(jk[t])
-                j, k = np.int64(pair_j[q]), np.int64(pair_k[q])
-                r, lane = run_add(rw, meta, r, lane, lanes, q0, wq, c, j, k, pj, pk, pc)
-                pj, pk, pc = j, k, c
-            run_close(rw, r, lane, lanes, q0)
-            ent_r[e, 0] = q0
-            ent_r[e, 1] = r + 1
+                if runs:
+                    c = np.int64(jk[t])
+                    j, k = np.int64(pair_j[q]), np.int64(pair_k[q])
+                    r, lane = run_add(rw, meta, r, lane, lanes, q0, wq, c, j, k, pj, pk, pc)
+                    pj, pk, pc = j, k, c
+            if runs:
+                run_close(rw, r, lane, lanes, q0)
+                ent_r[e, 0] = q0
+                ent_r[e, 1] = r + 1
 
 
 @njit(cache=True, parallel=True, error_model="numpy")
