@@ -41,7 +41,7 @@ from dataclasses import dataclass
 import numpy as np
 from numba import njit, prange
 
-from solver.lbm.psm import LANES, U_S_MAX, RunBuffers, run_add, run_close
+from solver.lbm.psm import LANES, U_S_MAX, RunBuffers, plane_runs_start, run_add, run_close
 
 __all__ = [
     "METHODS",
@@ -344,11 +344,12 @@ def _compact(index_flat, shape, ptr, ent_off, ent_n, nslot, offs, raw, mom, movi
                 us[g, 0] = 0.0
                 us[g, 1] = 0.0
                 us[g, 2] = 0.0
+        r0 = plane_runs_start(ptr, ent_off, i)  # with runs: the plane's packed from here on
         for e in range(ptr[i], ptr[i + 1]):
             q0 = ent_off[e]
             # with runs: a pair starts a run when it is its entry's first, when the run is full, or
-            # when it is not the next cell of the previous pair's row (psm.run_add); stored from q0 on
-            r, lane = q0 - 1, lanes
+            # when it is not the next cell of the previous pair's row (psm.run_add); stored from r0 on
+            r, lane = r0 - 1, lanes
             pj = pk = pc = np.int64(-2)
             for q in range(q0, q0 + ent_n[e]):
                 sl = pair_slot[q]
@@ -359,12 +360,13 @@ def _compact(index_flat, shape, ptr, ent_off, ent_n, nslot, offs, raw, mom, movi
                 if runs:
                     c = np.int64(jk[t])
                     j, k = np.int64(pair_j[q]), np.int64(pair_k[q])
-                    r, lane = run_add(rw, meta, r, lane, lanes, q0, wq, c, j, k, pj, pk, pc)
+                    r, lane = run_add(rw, meta, r, lane, lanes, r0, wq, c, j, k, pj, pk, pc)
                     pj, pk, pc = j, k, c
             if runs:
-                run_close(rw, r, lane, lanes, q0)
-                ent_r[e, 0] = q0
+                run_close(rw, r, lane, lanes, r0)
+                ent_r[e, 0] = r0
                 ent_r[e, 1] = r + 1
+                r0 = r + 1
 
 
 @njit(cache=True, parallel=True, error_model="numpy")
@@ -620,7 +622,7 @@ class SolidMapper:
         offs = np.zeros(nx + 1, dtype=np.int64)
         np.cumsum(nslot, out=offs[1:])
         m = int(offs[-1])
-        if self.runs:  # an entry's runs from its first pair's index on (psm.body_runs)
+        if self.runs:  # a plane's runs packed from its first pair's row on (psm.body_runs)
             meta, rw = self._run_buffers.runs(int(ent_off[ne - 1] + ent_n[ne - 1]) if ne else 0)
             runs = (np.empty((ne, 2), np.int64), meta, rw)
         else:

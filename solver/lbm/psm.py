@@ -151,6 +151,15 @@ def plane_order(index: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
 
 
 @njit(cache=True, inline="always")
+def plane_runs_start(ptr, ent_off, i):
+    """The row where plane i's runs start: its first entry's first pair's (0 for a plane without
+    entries). Packed from there, the step's rigid-body passes read a plane's runs as one stream: with
+    each entry's runs at its own first pair's row instead, the rows between them unused (~90 % on the
+    paper's bed), those passes took 7.1 against 3.5 ms a step on the paper's bed (1 thread, measured)."""
+    return ent_off[ptr[i]] if ptr[i] < ptr[i + 1] else np.int64(0)
+
+
+@njit(cache=True, inline="always")
 def run_add(w, meta, r, lane, lanes, q0, wq, c, j, k, pj, pk, pc):
     """One pair (share ``wq`` at plane cell ``c`` of row (j, k)) into the runs of its entry, whose runs
     are stored from row ``q0`` of ``w`` and ``meta``; (r, lane) the current run and its next lane (an
@@ -182,17 +191,19 @@ def run_close(w, r, lane, lanes, q0):
 def _runs(ptr, ent_off, ent_n, pair_slot, pair_w, pair_j, pair_k, slot_cell, npl, ent_r, meta, w, bad):
     """body_runs in one pass, parallel over x-planes. A pair starts a run when it is its entry's first,
     when the run is full, or when it is not the next cell of the previous pair's row (another row, a
-    z gap, the periodic wrap of z); entry e's runs are stored from its first pair's index on (an entry
-    has no more runs than pairs), so no entry waits for another's count. Per plane, ``bad`` gets the
-    first entry with a pair outside the plane (else the number of entries)."""
+    z gap, the periodic wrap of z). A plane's runs are packed, entry after entry, from the row of its
+    first entry's first pair on (:func:`plane_runs_start`; an entry has no more runs than pairs, so a
+    plane's runs stay inside its own pairs' rows), so no plane waits for another's count. Per plane,
+    ``bad`` gets the first entry with a pair outside the plane (else the number of entries)."""
     nx = ptr.shape[0] - 1
     ne = ent_n.shape[0]
     for i in prange(nx):
         base = i * npl
         bad[i] = ne
+        r0 = plane_runs_start(ptr, ent_off, i)
         for e in range(ptr[i], ptr[i + 1]):
             q0 = ent_off[e]
-            r, lane = q0 - 1, LANES
+            r, lane = r0 - 1, LANES
             pj = pk = pc = np.int64(-2)
             for q in range(q0, q0 + ent_n[e]):
                 c = slot_cell[pair_slot[q]] - base
@@ -200,11 +211,12 @@ def _runs(ptr, ent_off, ent_n, pair_slot, pair_w, pair_j, pair_k, slot_cell, npl
                     bad[i] = min(bad[i], e)
                     c = 0
                 j, k = np.int64(pair_j[q]), np.int64(pair_k[q])
-                r, lane = run_add(w, meta, r, lane, LANES, q0, pair_w[q], c, j, k, pj, pk, pc)
+                r, lane = run_add(w, meta, r, lane, LANES, r0, pair_w[q], c, j, k, pj, pk, pc)
                 pj, pk, pc = j, k, c
-            run_close(w, r, lane, LANES, q0)
-            ent_r[e, 0] = q0
+            run_close(w, r, lane, LANES, r0)
+            ent_r[e, 0] = r0
             ent_r[e, 1] = r + 1
+            r0 = r + 1
 
 
 @njit(cache=True)
@@ -243,10 +255,11 @@ def body_runs(ptr, ent_off, ent_n, pair_slot, pair_w, pair_j, pair_k, slot_cell,
     row of a plane. Entry e's runs are ``ent_r[e, 0] .. ent_r[e, 1]``; run r covers the plane cells
     ``meta[r, 0] + t`` (y nz + z) at the unwrapped indices ``(meta[r, 1], meta[r, 2] + t)`` with the
     shares ``w[r, t]``, t < LANES, the lanes past the run's pairs padded with share 0 (so a run is one
-    fixed-width vector: the cells of a row are consecutive, the shares contiguous). Returns (ent_r,
-    meta, w, bad): ``bad`` the first entry whose pair lies outside the entry's plane, else -1.
-    ``buffers`` (:class:`RunBuffers`) holds meta and w between calls (rows between entries' runs are
-    unused). One pass (two, with a prefix sum of the runs between them, took ~2x as long)."""
+    fixed-width vector: the cells of a row are consecutive, the shares contiguous); a plane's
+    entries' runs follow each other (:func:`plane_runs_start`). Returns (ent_r, meta, w, bad): ``bad``
+    the first entry whose pair lies outside the entry's plane, else -1. ``buffers``
+    (:class:`RunBuffers`) holds meta and w between calls (rows between planes' runs are unused).
+    One pass (two, with a prefix sum of the runs between them, took ~2x as long)."""
     buffers = RunBuffers() if buffers is None else buffers
     ne = int(ent_n.shape[0])
     nx = int(ptr.shape[0]) - 1

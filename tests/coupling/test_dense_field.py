@@ -130,6 +130,26 @@ def test_body_runs_hold_every_pair_once_on_its_cell():
     assert 0 < np.count_nonzero(np.any((rw[used] > 0) & (rw[used] < 1), axis=1))  # shared cells among them
 
 
+def test_a_planes_runs_are_packed_entry_after_entry():
+    """psm.plane_runs_start: a plane's runs follow each other from its first entry's first pair's row
+    on, so the step's rigid-body passes read them as one stream (with gaps between entries they took
+    twice as long on the paper's bed, measured), and stay inside the plane's own pair rows (the planes
+    are cut in parallel)."""
+    _, _, coupled, _ = build(validate(Scene, two_spheres()))
+    s, fd = coupled.solid, coupled.field
+    ptr, ent_r = fd.bodies[3], fd.bodies[6]
+    nonempty = 0
+    for i in range(fd.shape[0]):
+        e0, e1 = int(ptr[i]), int(ptr[i + 1])
+        if e1 == e0:
+            continue
+        nonempty += 1
+        assert ent_r[e0, 0] == s.ent_off[e0]
+        assert np.all(ent_r[e0 + 1:e1, 0] == ent_r[e0:e1 - 1, 1])
+        assert ent_r[e1 - 1, 1] <= s.ent_off[e1 - 1] + s.ent_n[e1 - 1]
+    assert nonempty > 1 and np.any(ptr[1:] - ptr[:-1] > 1)  # planes with several entries among them
+
+
 def test_a_pair_outside_its_plane_is_refused():
     """attach_bodies refuses a pair whose slot is not a cell of its entry's plane (the step would
     write another plane's buffer cells), naming the entry and particle."""
