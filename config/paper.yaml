@@ -3,8 +3,9 @@
 #   snakemake -j2 --configfile config/paper.yaml
 # Expected run time on 2 cores: see README ("The paper's scene") - an hour or more, not minutes:
 # 120 x 120 x 142 cells and 3000 particles, 237 000 coupled steps for 20 s of simulated time; the
-# i = 1.2 run took 1 h 33 min end to end (42.4 steps/s, 2 threads, a fast phase of the VM), i = 0.5
-# ran at 61.5 steps/s: 1-1.5 h per gradient, 2-3x that in slow phases.
+# i = 1.2 run took 1 h 18 min end to end (50.9 steps/s, 2 threads, a fast phase of the VM; 1 h 33 min
+# before the rigid-body runs were packed per plane), i = 0.5 ran at 61.5 steps/s before that change:
+# 1-1.3 h per gradient, 2-3x that in slow phases.
 study: sand_boiling_paper
 output_dir: results/paper
 gradients: [0.5, 0.9, 1.02, 1.2]
