@@ -148,8 +148,6 @@ def plane_order(index: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     return offs, cells, flat[cells].astype(np.int64)
 
 
-
-
 @njit(cache=True, inline="always")
 def plane_runs_start(ptr, ent_off, i):
     """The row where plane i's runs start: its first entry's first pair's (0 for a plane without
