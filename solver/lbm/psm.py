@@ -158,14 +158,14 @@ def plane_runs_start(ptr, ent_off, i):
 
 
 @njit(cache=True, inline="always")
-def run_add(w, meta, r, lane, lanes, q0, wq, c, j, k, pj, pk, pc):
+def run_add(w, meta, r, lane, lanes, r0, wq, c, j, k, pj, pk, pc):
     """One pair (share ``wq`` at plane cell ``c`` of row (j, k)) into the runs of its entry, whose runs
-    are stored from row ``q0`` of ``w`` and ``meta``; (r, lane) the current run and its next lane (an
-    entry starts at r = q0 - 1, lane = lanes). The pair starts a run when the run is full (or none
-    is open) or when it is not the next cell of the previous pair's row (pj, pk, pc): another row, a z
-    gap, the periodic wrap of z. Returns the new (r, lane)."""
+    are stored from row ``r0`` of ``w`` and ``meta`` (:func:`plane_runs_start`); (r, lane) the current
+    run and its next lane (an entry starts at r = r0 - 1, lane = lanes). The pair starts a run when
+    the run is full (or none is open) or when it is not the next cell of the previous pair's row (pj,
+    pk, pc): another row, a z gap, the periodic wrap of z. Returns the new (r, lane)."""
     if lane == lanes or j != pj or k != pk + 1 or c != pc + 1:
-        if r >= q0:
+        if r >= r0:
             for t in range(lane, lanes):  # the previous run's padding
                 w[r, t] = 0.0
         r += 1
@@ -178,9 +178,9 @@ def run_add(w, meta, r, lane, lanes, q0, wq, c, j, k, pj, pk, pc):
 
 
 @njit(cache=True, inline="always")
-def run_close(w, r, lane, lanes, q0):
+def run_close(w, r, lane, lanes, r0):
     """Pad an entry's last run (if it has one) with share 0 after ``run_add``."""
-    if r >= q0:
+    if r >= r0:
         for t in range(lane, lanes):
             w[r, t] = 0.0
 
