@@ -16,9 +16,42 @@ from solver.units import derive_numerics, render_table
 EXIT_INVALID = 2
 
 
+def is_sweep_config(data: dict) -> bool:
+    """A sweep config (solver/sweep.py: gradients, packing, column, ...) rather than a scene (domain,
+    particles, ...): the keys only a sweep has, and no scene's domain."""
+    return "domain" not in data and bool({"gradients", "column"} & set(data))
+
+
+def cmd_check_sweep(args: argparse.Namespace, data: dict) -> int:
+    """``check`` on a sweep config: validate it as Snakemake does when it reads it, and print the numerics
+    of the scene every run shares (the largest gradient's, on the bed estimated before the pack)."""
+    from solver.sweep import gradient_id, load_sweep
+
+    cfg = load_sweep(data, source=f"{args.scene}: ")
+    scene = cfg.estimated_scene()
+    num = derive_numerics(scene)
+    h = cfg.estimated_bed_height_m()
+    i_max = cfg.largest_gradient()
+    if args.json:
+        print(json.dumps({"sweep": cfg.model_dump(mode="json"), "estimated_bed_height_m": h,
+                          "scene": scene.model_dump(mode="json"), "numerics": num.as_dict()}, indent=2))
+        return 0
+    ramp = "" if cfg.ramp is None else f", a ramp run to i = {cfg.ramp.gradient_to}"
+    print(f"sweep {cfg.study!r} ({args.scene}): OK: {len(cfg.gradients)} gradients "
+          f"({', '.join(str(g) for g in cfg.gradients)}){ramp}, results in {cfg.output_dir}/")
+    print(f"numerics every run shares: the seep scene at the largest gradient i = {i_max}, on the bed's "
+          f"height estimated at porosity 0.4 ({h:.4g} m); after the pack, `python -m solver check "
+          f"{cfg.output_dir}/runs/{gradient_id(i_max)}/scene.yaml` gives them on the packed bed")
+    print(render_table(num))
+    return 0
+
+
 def cmd_check(args: argparse.Namespace) -> int:
     from solver.coupling.run import check_placement
 
+    data = load_yaml(args.scene)
+    if is_sweep_config(data):
+        return cmd_check_sweep(args, data)
     scene = load_scene(args.scene)  # accuracy targets are planned into the numerics here
     num = derive_numerics(scene)
     check_placement(scene)  # the spheres inside the particle box, as `run` refuses them
@@ -63,8 +96,8 @@ def cmd_run(args: argparse.Namespace) -> int:
 def build_parser() -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(prog="python -m solver", description=__doc__.splitlines()[0])
     sub = ap.add_subparsers(dest="command", required=True)
-    c = sub.add_parser("check", help="validate a scene and print its derived numerics")
-    c.add_argument("scene")
+    c = sub.add_parser("check", help="validate a scene (or a sweep config) and print its derived numerics")
+    c.add_argument("scene", help="scene YAML, or a sweep config (config/config.yaml and the like)")
     c.add_argument("--json", action="store_true", help="print the resolved scene and numerics as JSON")
     c.set_defaults(func=cmd_check)
     p = sub.add_parser("pack", help="gravity-deposit a bed of spheres (no fluid solve)")

@@ -117,6 +117,19 @@ class SweepConfig(Strict):
         """The largest gradient any run of the sweep imposes (its time step is every run's)."""
         return max([*self.gradients, *([self.ramp.gradient_to] if self.ramp is not None else [])])
 
+    def estimated_bed_height_m(self) -> float:
+        """The bed's depth before it is packed: the grains' volume at porosity 0.4 over the box's floor."""
+        pk = self.packing
+        return pk.n_particles * math.pi / 6 * pk.diameter_m**3 / (0.6 * pk.box_m[0] * pk.box_m[1])
+
+    def estimated_scene(self) -> Scene:
+        """The seep scene of the largest gradient on the estimated bed (:meth:`estimated_bed_height_m`,
+        the packing config in place of a packing file): the scene whose numerics (time step, tau, Mach,
+        drho/rho) every run of the sweep shares, as far as it is known before the pack. The config check
+        derives them from it (``python -m solver check SWEEP.yaml`` prints them)."""
+        return _seep_scene(self, self.largest_gradient(), None, self.estimated_bed_height_m(),
+                           self.column.numerics)
+
     @model_validator(mode="after")
     def _check(self) -> SweepConfig:
         ids = [gradient_id(g) for g in self.gradients]
@@ -148,7 +161,7 @@ class SweepConfig(Strict):
         pk, n_layers = self.packing, self.analysis.layers
         area = pk.box_m[0] * pk.box_m[1]
         grain = math.pi / 6 * pk.diameter_m**3
-        depth = pk.n_particles * grain / (0.6 * area)
+        depth = self.estimated_bed_height_m()
         if depth < 0.5 * n_layers * pk.diameter_m:
             need = math.ceil(0.5 * n_layers * pk.diameter_m * 0.6 * area / grain)
             raise ValueError(
@@ -165,7 +178,7 @@ class SweepConfig(Strict):
         self._check_numerics(depth)
         return self
 
-    def _check_numerics(self, bed_height_m: float) -> None:
+    def _check_numerics(self, bed_height_m: float) -> None:  # bed_height_m: estimated_bed_height_m()
         """The units module's limits (resolution, tau, Mach, drho/rho, DEM steps: solver/units.py) on the
         seep scene of the largest gradient, now rather than after the warmup and the pack. The bed
         height is the estimate at porosity 0.4; the real bed, a little looser and so taller, carries a
@@ -174,8 +187,7 @@ class SweepConfig(Strict):
 
         i_max = self.largest_gradient()
         try:
-            worst = _seep_scene(self, i_max, None, bed_height_m, self.column.numerics)
-            derive_numerics(worst)
+            derive_numerics(self.estimated_scene())
         except ConfigError as exc:
             raise ValueError(
                 f"the seep scene for the largest gradient i = {i_max} (bed height estimated at "

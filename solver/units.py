@@ -508,11 +508,16 @@ def derive_numerics(scene: Scene) -> DerivedNumerics:
     if tau * slack < lim.tau_min:
         need_nu = (lim.tau_min - 0.5) * CS2 * dx**2 / dt
         dx_fix = dx * (tau - 0.5) / (lim.tau_min - 0.5)
+        if nm.viscosity_scaling == "to_tau" and nm.dt_s is None and nm.tau is None:
+            # the viscosity is scaled to tau_target: that is what to raise
+            fix = f"raise numerics.tau_target (now {nm.tau_target:g}) to >= {lim.tau_min:g}"
+        else:
+            fix = (f"raise fluid.viscosity_m2_s to >= {need_nu:.3g} m^2/s or set numerics.viscosity_scaling: "
+                   f"to_tau (factor {need_nu / nu_phys:.3g}), or lower the lattice spacing to dx <= "
+                   f"{dx_fix:.3g} m")
         errors.append(
             f"numerics: tau = {tau:.6g} (fluid.viscosity_m2_s = {nu_phys:.3g} m^2/s at dx = {dx:.4g} m, "
-            f"dt = {dt:.4g} s) is below tau_min = {lim.tau_min:g} for {nm.collision}; raise "
-            f"fluid.viscosity_m2_s to >= {need_nu:.3g} m^2/s or set numerics.viscosity_scaling: to_tau "
-            f"(factor {need_nu / nu_phys:.3g}), or lower the lattice spacing to dx <= {dx_fix:.3g} m"
+            f"dt = {dt:.4g} s) is below tau_min = {lim.tau_min:g} for {nm.collision}; {fix}"
         )
     if tau > lim.tau_max * slack:
         errors.append(

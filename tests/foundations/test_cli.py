@@ -7,6 +7,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+import pytest
 import yaml
 
 ROOT = Path(__file__).parents[2]
@@ -70,3 +71,43 @@ def test_tau_max_fix_names_a_change_that_helps(tmp_path):
     r = run("check", str(bad))
     line = next(t for t in r.stderr.splitlines() if "tau_max" in t)
     assert r.returncode == 2 and "collision: TRT" not in line and "dt <=" in line
+
+
+def test_check_takes_a_sweep_config_and_prints_the_numerics_every_run_shares():
+    """`check` on a sweep config (config/config.yaml) validates it as the Snakefile does and prints the
+    numerics of the largest gradient's seep scene, not a scene's 'unknown key' for every sweep key."""
+    r = run("check", "config/config.yaml")
+    assert r.returncode == 0, r.stderr
+    assert "sweep 'sand_boiling'" in r.stdout and "largest gradient i = 1.25" in r.stdout
+    assert "relaxation time tau" in r.stdout and "LBM time step dt" in r.stdout
+    assert "unknown key" not in r.stdout + r.stderr
+
+
+def test_check_sweep_json_estimates_the_bed_before_the_pack():
+    """--json on a sweep: the resolved sweep, the scene of its largest gradient and its numerics. The bed
+    height is the grains' volume at porosity 0.4 over the box floor (computed here from the YAML), and
+    the scene's lower pressure face carries the largest gradient's head over that bed."""
+    import math
+
+    r = run("check", "--json", "config/tiny.yaml")
+    assert r.returncode == 0, r.stderr
+    out = json.loads(r.stdout)
+    cfg = yaml.safe_load((ROOT / "config/tiny.yaml").read_text())
+    pk = cfg["packing"]
+    h = pk["n_particles"] * math.pi / 6 * pk["diameter_m"] ** 3 / (0.6 * pk["box_m"][0] * pk["box_m"][1])
+    assert out["estimated_bed_height_m"] == pytest.approx(h, rel=1e-12)
+    assert out["sweep"]["gradients"] == cfg["gradients"]
+    i_max = max(cfg["gradients"] + ([cfg["ramp"]["gradient_to"]] if cfg.get("ramp") else []))
+    assert out["scene"]["domain"]["faces"]["z_min"]["head_m"] == pytest.approx(i_max * h, rel=1e-12)
+    assert out["numerics"]["tau"] == pytest.approx(cfg["column"]["numerics"]["tau_target"], rel=1e-9)
+
+
+def test_broken_sweep_config_names_the_field_and_the_fix(tmp_path):
+    """A sweep whose tau_target is below the limit: exit 2, the field and the fix, no traceback."""
+    d = yaml.safe_load((ROOT / "config/config.yaml").read_text())
+    d["column"]["numerics"]["tau_target"] = 0.505
+    bad = tmp_path / "sweep.yaml"
+    bad.write_text(yaml.safe_dump(d))
+    r = run("check", str(bad))
+    assert r.returncode == 2 and "Traceback" not in r.stderr and "unknown key" not in r.stderr
+    assert "tau_min = 0.51" in r.stderr and "raise numerics.tau_target (now 0.505) to >= 0.51" in r.stderr
