@@ -73,13 +73,29 @@ def cmd_check(args: argparse.Namespace) -> int:
     return 0
 
 
+def _not_a_scene(path: str, data: dict) -> None:
+    """Refuse a sweep config where a scene is wanted, saying how to run it instead."""
+    if is_sweep_config(data):
+        out = data.get("output_dir", "results")
+        raise ConfigError([
+            f"{path} is a sweep config (gradients, packing, column), not a scene: run the sweep with "
+            f"`snakemake -j2 --configfile {path}`, or one of its runs with `python -m solver run "
+            f"{out}/runs/<i>/scene.yaml` once `snakemake -j2 --configfile {path} {out}/runs/<i>/scene.yaml` "
+            f"has written that scene (`python -m solver check {path}` checks the sweep)"])
+
+
 def cmd_pack(args: argparse.Namespace) -> int:
     from solver.packing import pack_from_config
 
     data = load_yaml(args.config)
     if "pack" in data and isinstance(data["pack"], dict) and len(data) == 1:
         data = data["pack"]
-    cfg = validate(PackingConfig, data, source=f"{args.config}: ")
+    if is_sweep_config(data):  # a sweep config: its bed (the Snakefile's pack rule packs the same)
+        from solver.sweep import load_sweep
+
+        cfg = load_sweep(data, source=f"{args.config}: ").packing
+    else:
+        cfg = validate(PackingConfig, data, source=f"{args.config}: ")
     pack_from_config(cfg, args.out, threads=args.threads)
     return 0
 
@@ -87,6 +103,7 @@ def cmd_pack(args: argparse.Namespace) -> int:
 def cmd_run(args: argparse.Namespace) -> int:
     from solver.coupling.run import run_scene
 
+    _not_a_scene(args.scene, load_yaml(args.scene))
     scene = load_scene(args.scene)
     run_scene(scene, args.out, threads=args.threads, checkpoint=args.checkpoint,
               checkpoint_interval_s=args.checkpoint_every, paraview_dir=args.paraview)
@@ -101,7 +118,8 @@ def build_parser() -> argparse.ArgumentParser:
     c.add_argument("--json", action="store_true", help="print the resolved scene and numerics as JSON")
     c.set_defaults(func=cmd_check)
     p = sub.add_parser("pack", help="gravity-deposit a bed of spheres (no fluid solve)")
-    p.add_argument("config", help="packing YAML (a PackingConfig, or a file with a top-level 'pack:')")
+    p.add_argument("config", help="packing YAML (a PackingConfig, a file with a top-level 'pack:', or a "
+                   "sweep config: its packing)")
     p.add_argument("--out", required=True, help="packing netCDF to write")
     p.add_argument("--threads", type=int, default=None)
     p.set_defaults(func=cmd_pack)

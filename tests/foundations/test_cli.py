@@ -111,3 +111,31 @@ def test_broken_sweep_config_names_the_field_and_the_fix(tmp_path):
     r = run("check", str(bad))
     assert r.returncode == 2 and "Traceback" not in r.stderr and "unknown key" not in r.stderr
     assert "tau_min = 0.51" in r.stderr and "raise numerics.tau_target (now 0.505) to >= 0.51" in r.stderr
+
+
+def test_run_refuses_a_sweep_config_and_says_how_to_run_it():
+    """`run` given a sweep config: exit 2 and the commands that run the sweep or one of its runs."""
+    r = run("run", "config/config.yaml", "--out", "never_written.nc")
+    assert r.returncode == 2 and "Traceback" not in r.stderr and "unknown key" not in r.stderr
+    assert "is a sweep config" in r.stderr and "snakemake -j2 --configfile config/config.yaml" in r.stderr
+    assert not (ROOT / "never_written.nc").exists()
+
+
+def test_pack_of_a_sweep_config_is_the_pipelines_pack(tmp_path):
+    """`pack` given a sweep config packs its `packing:` -- bit for bit the bed the Snakefile's pack rule
+    makes from the resolved packing file (config/tiny.yaml: 36 grains, about a second)."""
+    import numpy as np
+    import xarray as xr
+
+    from solver.sweep import load_sweep, resolved_parts
+
+    cfg = load_sweep(yaml.safe_load((ROOT / "config/tiny.yaml").read_text()))
+    part = tmp_path / "packing.yaml"
+    part.write_text(yaml.safe_dump(resolved_parts(cfg)["packing"]))
+    for src, out in (("config/tiny.yaml", "a.nc"), (str(part), "b.nc")):
+        r = run("pack", src, "--out", str(tmp_path / out), "--threads", "1")
+        assert r.returncode == 0, r.stderr
+    with xr.open_dataset(tmp_path / "a.nc") as a, xr.open_dataset(tmp_path / "b.nc") as b:
+        assert set(a.data_vars) == set(b.data_vars) and "position" in a
+        for v in a.data_vars:
+            np.testing.assert_array_equal(a[v].values, b[v].values)
