@@ -22,6 +22,14 @@ def is_sweep_config(data: dict) -> bool:
     return "domain" not in data and bool({"gradients", "column"} & set(data))
 
 
+def packing_part(data: dict) -> dict | None:
+    """The packing config in ``data`` (a PackingConfig's keys, or a file of one top-level ``pack:``, as
+    ``pack`` takes), else None."""
+    if "pack" in data and isinstance(data["pack"], dict) and len(data) == 1:
+        return data["pack"]
+    return data if "domain" not in data and {"n_particles", "diameter_m"} <= set(data) else None
+
+
 def cmd_check_sweep(args: argparse.Namespace, data: dict) -> int:
     """``check`` on a sweep config: validate it as Snakemake does when it reads it, and print the numerics
     of the scene every run shares (the largest gradient's, on the bed estimated before the pack)."""
@@ -52,6 +60,15 @@ def cmd_check(args: argparse.Namespace) -> int:
     data = load_yaml(args.scene)
     if is_sweep_config(data):
         return cmd_check_sweep(args, data)
+    if packing_part(data) is not None:
+        cfg = validate(PackingConfig, packing_part(data), source=f"{args.scene}: ")
+        if args.json:
+            print(json.dumps({"packing": cfg.model_dump(mode="json")}, indent=2))
+        else:
+            print(f"packing config ({args.scene}): OK: {cfg.n_particles} spheres of {cfg.diameter_m} m in a "
+                  f"{' x '.join(f'{b:g}' for b in cfg.box_m)} m box; pack it with `python -m solver pack "
+                  f"{args.scene} --out bed.nc` (no fluid, so no numerics to derive)")
+        return 0
     scene = load_scene(args.scene)  # accuracy targets are planned into the numerics here
     num = derive_numerics(scene)
     check_placement(scene)  # the spheres inside the particle box, as `run` refuses them
@@ -74,7 +91,10 @@ def cmd_check(args: argparse.Namespace) -> int:
 
 
 def _not_a_scene(path: str, data: dict) -> None:
-    """Refuse a sweep config where a scene is wanted, saying how to run it instead."""
+    """Refuse a sweep or packing config where a scene is wanted, saying how to run it instead."""
+    if packing_part(data) is not None:
+        raise ConfigError([f"{path} is a packing config, not a scene: pack it with `python -m solver pack "
+                           f"{path} --out bed.nc`; a scene names the bed in particles.packing_file"])
     if is_sweep_config(data):
         out = data.get("output_dir", "results")
         raise ConfigError([
@@ -88,8 +108,8 @@ def cmd_pack(args: argparse.Namespace) -> int:
     from solver.packing import pack_from_config
 
     data = load_yaml(args.config)
-    if "pack" in data and isinstance(data["pack"], dict) and len(data) == 1:
-        data = data["pack"]
+    if packing_part(data) is not None:
+        data = packing_part(data)
     if is_sweep_config(data):  # a sweep config: its bed (the Snakefile's pack rule packs the same)
         from solver.sweep import load_sweep
 

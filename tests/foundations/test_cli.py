@@ -139,3 +139,19 @@ def test_pack_of_a_sweep_config_is_the_pipelines_pack(tmp_path):
         assert set(a.data_vars) == set(b.data_vars) and "position" in a
         for v in a.data_vars:
             np.testing.assert_array_equal(a[v].values, b[v].values)
+
+
+def test_check_and_run_on_a_packing_config(tmp_path):
+    """A packing config (a top-level `pack:`, as the pipeline writes it) is checked as one by `check` and
+    refused by `run` with the `pack` command that uses it, not a scene's missing-field list."""
+    from solver.sweep import load_sweep, resolved_parts
+
+    cfg = load_sweep(yaml.safe_load((ROOT / "config/tiny.yaml").read_text()))
+    part = tmp_path / "packing.yaml"
+    part.write_text(yaml.safe_dump(resolved_parts(cfg)["packing"]))
+    r = run("check", str(part))
+    assert r.returncode == 0, r.stderr
+    assert "packing config" in r.stdout and f"{cfg.packing.n_particles} spheres" in r.stdout
+    r = run("run", str(part), "--out", str(tmp_path / "x.nc"))
+    assert r.returncode == 2 and "Traceback" not in r.stderr and "required field" not in r.stderr
+    assert "is a packing config" in r.stderr and "python -m solver pack" in r.stderr
