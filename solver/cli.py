@@ -1,7 +1,9 @@
 """``python -m solver {check,pack,run}`` — the command line.
 
 Every failure a user can cause (a bad scene, a missing file, an unstable run) ends with exit status 2
-and a message naming the field, the value, the broken limit and a fix; never a traceback.
+and a message naming the field, the value, the broken limit and a fix; never a traceback. ``check``
+also takes a sweep config (validated as the Snakefile reads it; the numerics its runs share) and a
+packing config; ``pack`` takes a sweep config's packing; ``run`` refuses both, saying what runs them.
 """
 
 from __future__ import annotations
