@@ -9,8 +9,10 @@ The bed: 1 cm spheres (2700 kg/m^3) on a face-centred cubic lattice expanded to 
 periodic on every axis, water with the viscosity scaled to tau = 0.6 (TRT, float32), an upward body
 force driving seepage, the time step of the seepage scene (dt = 1.457e-4 s, 4 DEM substeps per LBM
 step) -- the numbers of config/scenes/seepage_column.yaml. Medians (and minima, ``*_min_s``) over
-``--repeat`` blocks of ``--steps`` steps, after a warm-up step (JIT). Time quoted on a shared machine
-is for comparison only; final figures must be measured on a quiet one.
+``--repeat`` blocks of ``--steps`` steps, after a warm-up step (JIT). The memory bandwidth is measured
+in the same run (``bandwidth_gbs``: solver.bench.stream's in-place update on the lattice's footprint, as
+solver.bench.lbm does), with the plain step's share of it (``plain_roofline_fraction``). Time quoted on a
+shared machine is for comparison only; final figures must be measured on a quiet one.
 """
 
 from __future__ import annotations
@@ -22,7 +24,7 @@ import time
 
 import numpy as np
 
-from solver.bench import machine, machine_line
+from solver.bench import machine, machine_line, stream
 
 D = 0.01
 FCC_CELLS = 12  # lattice constant in cells
@@ -135,6 +137,13 @@ def main(argv=None) -> int:
     res["coupled_over_plain_min"] = res["coupled_step_min_s"] / res["plain_lbm_step_min_s"]
     res["map_forces_over_plain_min"] = (res["map_min_s"] + res["forces_min_s"]) / res["plain_lbm_step_min_s"]
     res["plain_mlups"] = res["cells"] / res["plain_lbm_step_s"] / 1e6
+    # the machine's memory bandwidth in the same run, on the lattice's footprint (as solver.bench.lbm:
+    # the in-place update's traffic), and the plain step against it (every population read and written)
+    footprint = coupled.fluid.state_bytes
+    res["bandwidth_gbs"] = round(stream.measure_all(args.threads, mib=max(16, footprint // 2 // 2**20),
+                                                    repeat=3)["update_gbs"], 1)
+    plain_gbs = 2 * footprint / res["plain_lbm_step_s"] / 1e9
+    res["plain_roofline_fraction"] = round(plain_gbs / res["bandwidth_gbs"], 3)
     if args.json:
         print(json.dumps(res | {"machine": machine()}))
     else:
@@ -149,7 +158,8 @@ def main(argv=None) -> int:
             print(f"  {k:<8} {v * 1e3:9.3f} ms  ({share:.0%})  min {res[f'{k}_min_s'] * 1e3:.3f} ms")
         print(f"  coupled  {res['coupled_step_s'] * 1e3:9.3f} ms per step")
         print(
-            f"  plain LBM {res['plain_lbm_step_s'] * 1e3:8.3f} ms per step ({res['plain_mlups']:.1f} MLUPS)"
+            f"  plain LBM {res['plain_lbm_step_s'] * 1e3:8.3f} ms per step ({res['plain_mlups']:.1f} MLUPS, "
+            f"{100 * res['plain_roofline_fraction']:.0f}% of the {res['bandwidth_gbs']} GB/s measured now)"
         )
         mins = res["coupled_over_plain_min"], res["map_forces_over_plain_min"]
         print(f"  coupled_over_plain = {res['coupled_over_plain']:.3f} (minima: {mins[0]:.3f}; "

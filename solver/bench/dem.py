@@ -20,7 +20,7 @@ from pathlib import Path
 
 import numpy as np
 
-from solver.bench import machine, machine_line
+from solver.bench import machine, machine_line, stream
 
 BOX = 0.1
 DIAMETER = 0.01
@@ -154,6 +154,10 @@ def main(argv: list[str] | None = None) -> int:
         "max_speed_m_s": dem.max_speed(),
         "threads": numba.get_num_threads(),
         "dt_s": DT,
+        # the machine's memory bandwidth in the same run (STREAM-like in-place update, 64 MiB arrays:
+        # a figure of the machine's phase, against which to read the rate; the DEM step is bound by its
+        # arithmetic and the contact list, not by streaming memory)
+        "bandwidth_gbs": round(stream.measure_all(args.threads, mib=64, repeat=3)["update_gbs"], 1),
     }
     results = [out]
     if args.liggghts:
