@@ -51,7 +51,8 @@ def cmd_check_sweep(args: argparse.Namespace, data: dict) -> int:
           f"({', '.join(str(g) for g in cfg.gradients)}){ramp}, results in {cfg.output_dir}/")
     print(f"numerics every run shares: the seep scene at the largest gradient i = {i_max}, on the bed's "
           f"height estimated at porosity 0.4 ({h:.4g} m); after the pack, `python -m solver check "
-          f"{cfg.output_dir}/runs/{gradient_id(i_max)}/scene.yaml` gives them on the packed bed")
+          f"{cfg.output_dir}/runs/{gradient_id(max(cfg.gradients))}/scene.yaml` (any run's scene: they share "
+          f"the time step) gives them on the packed bed")
     print(render_table(num))
     return 0
 
