@@ -49,6 +49,14 @@ def test_missing_and_unparsable_files(tmp_path):
     bad.write_text("a: [1, 2\n")
     r = run("check", str(bad))
     assert r.returncode == 2 and "not valid YAML" in r.stderr
+    # a binary file, e.g. a run's netCDF given where its scene was meant (was: a UnicodeDecodeError)
+    nc = tmp_path / "run.nc"
+    nc.write_bytes(b"\x89HDF\r\n\x1a\n" + bytes(range(256)))
+    outs = ["--out", str(tmp_path / "o.nc")]
+    for cmd in (["check"], ["run", *outs], ["pack", *outs]):
+        r = run(cmd[0], str(nc), *cmd[1:])
+        assert r.returncode == 2 and "Traceback" not in r.stderr, r.stderr
+        assert "not a text file (a netCDF file" in r.stderr
 
 
 def test_check_refuses_a_sphere_outside_the_box_as_run_does(tmp_path):
