@@ -171,6 +171,12 @@ def load_sweep(parser: argparse.ArgumentParser, path, attrs=()) -> xr.Dataset:
     if not path.is_file():
         parser.error(f"sweep file {str(path)!r} does not exist: run the sweep first (snakemake -j2) or "
                      "pass the path of a results/sweep.nc")
+    from solver.io.netcdf import require_netcdf
+
+    try:
+        require_netcdf(path, "netCDF file")
+    except ValueError as exc:
+        parser.error(f"sweep file {str(path)!r}: {exc}: pass the sweep.nc that analysis.collect writes")
     try:
         with xr.open_dataset(path, decode_times=False, decode_timedelta=False) as ds:
             ds = ds.load()

@@ -501,7 +501,11 @@ def analyse_run(run: xr.Dataset, n_layers: int = 5) -> xr.Dataset:
 
 
 def open_run(path: str | os.PathLike) -> xr.Dataset:
-    """Open a run file without CF time decoding (time stays seconds as floats)."""
+    """Open a run file without CF time decoding (time stays seconds as floats); ValueError if it is not
+    netCDF at all."""
+    from solver.io.netcdf import require_netcdf
+
+    require_netcdf(path, "netCDF run file (python -m solver run writes one)")
     return xr.open_dataset(path, decode_times=False, decode_timedelta=False)
 
 

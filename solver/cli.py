@@ -133,6 +133,17 @@ def cmd_run(args: argparse.Namespace) -> int:
     return 0
 
 
+def threads_count(text: str) -> int:
+    """``--threads N``: a whole number >= 1 (0 or less used to fall back to the default silently)."""
+    try:
+        n = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a whole number of threads") from None
+    if n < 1:
+        raise argparse.ArgumentTypeError(f"{n}: needs at least 1 thread (the cores to use, e.g. 2)")
+    return n
+
+
 def build_parser() -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(prog="python -m solver", description=__doc__.splitlines()[0])
     sub = ap.add_subparsers(dest="command", required=True)
@@ -144,12 +155,12 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("config", help="packing YAML (a PackingConfig, a file with a top-level 'pack:', or a "
                    "sweep config: its packing)")
     p.add_argument("--out", required=True, help="packing netCDF to write")
-    p.add_argument("--threads", type=int, default=None)
+    p.add_argument("--threads", type=threads_count, default=None)
     p.set_defaults(func=cmd_pack)
     r = sub.add_parser("run", help="run a scene (LBM-PSM-DEM) and write a run netCDF")
     r.add_argument("scene")
     r.add_argument("--out", required=True)
-    r.add_argument("--threads", type=int, default=None)
+    r.add_argument("--threads", type=threads_count, default=None)
     r.add_argument("--checkpoint", default=None, help="checkpoint file: resume from it, update it")
     r.add_argument("--checkpoint-every", type=float, default=None, metavar="SECONDS",
                    help="wall seconds between checkpoints (default 600 or $SANDBOIL_CHECKPOINT_INTERVAL)")

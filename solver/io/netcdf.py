@@ -25,6 +25,20 @@ from solver.io.provenance import code_version
 CONVENTIONS = "CF-1.10"
 
 
+NETCDF_MAGIC = (b"\x89HDF", b"CDF\x01", b"CDF\x02", b"CDF\x05")  # netCDF-4 (HDF5), classic, 64-bit, CDF-5
+
+
+def require_netcdf(path: str | os.PathLike, what: str = "netCDF file") -> None:
+    """Raise ValueError saying what the file seems to be if ``path`` does not start as a netCDF file does
+    (xarray's own message for, say, a YAML file lists its installed IO backends); callers name the file."""
+    with open(path, "rb") as fh:
+        head = fh.read(4)
+    if head not in NETCDF_MAGIC:
+        text = head.isascii() and head.strip() != b""
+        hint = "; it reads as text (a YAML scene or config?)" if text else ""
+        raise ValueError(f"not a {what}{hint}")
+
+
 def config_hash(config: dict[str, Any] | None) -> str:
     """SHA-256 of the canonical JSON form of a resolved configuration."""
     if config is None:

@@ -3,8 +3,9 @@ option, the value and what is allowed -- never a traceback (developers' guide: b
 
 import pytest
 
-from analysis import collect, plots
+from analysis import collect, plots, stress
 from analysis.accuracy import __main__ as accuracy_cli
+from solver import cli as solver_cli
 from solver import warmup
 from solver.bench import compile as bench_compile
 from solver.bench import coupled as bench_coupled
@@ -29,6 +30,12 @@ from solver.bench import stream as bench_stream
     (collect.main, ["--gradients", "0.5", "--inputs", "/nonexistent/stress.nc", "--out", "/tmp/x.nc"],
      "stress file '/nonexistent/stress.nc' does not exist"),
     (warmup.main, ["--column", "/nonexistent/column.yaml"], "--column '/nonexistent/column.yaml'"),
+    (solver_cli.main, ["run", "config/scenes/seepage_column.yaml", "--out", "/tmp/x.nc", "--threads", "0"],
+     "--threads: 0: needs at least 1 thread"),
+    (solver_cli.main, ["pack", "config/tiny.yaml", "--out", "/tmp/x.nc", "--threads", "-3"],
+     "--threads: -3: needs at least 1 thread"),
+    (stress.main, ["config/tiny.yaml", "--out", "/tmp/x.nc"], "not a netCDF run file"),
+    (plots.main, ["config/tiny.yaml", "--outdir", "/tmp/x"], "not a netCDF file; it reads as text"),
 ])
 def test_bad_option_is_a_usage_error(main, argv, names, capsys):
     with pytest.raises(SystemExit) as exc:
