@@ -126,6 +126,10 @@ def cmd_pack(args: argparse.Namespace) -> int:
 def cmd_run(args: argparse.Namespace) -> int:
     from solver.coupling.run import run_scene
 
+    if args.checkpoint_every is not None and args.checkpoint is None:
+        raise ConfigError([f"--checkpoint-every {args.checkpoint_every:g} without --checkpoint: there is no "
+                           "checkpoint file to write; add --checkpoint FILE (or drop --checkpoint-every)"])
+
     _not_a_scene(args.scene, load_yaml(args.scene))
     scene = load_scene(args.scene)
     run_scene(scene, args.out, threads=args.threads, checkpoint=args.checkpoint,
@@ -142,6 +146,18 @@ def threads_count(text: str) -> int:
     if n < 1:
         raise argparse.ArgumentTypeError(f"{n}: needs at least 1 thread (the cores to use, e.g. 2)")
     return n
+
+
+def wall_seconds(text: str) -> float:
+    """``--checkpoint-every S``: wall seconds >= 0 (0: a checkpoint at every step)."""
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a number of seconds") from None
+    if not v >= 0:  # also NaN
+        raise argparse.ArgumentTypeError(f"{v}: the wall seconds between checkpoints must be >= 0 (0: every "
+                                         "step)")
+    return v
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -162,8 +178,9 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--out", required=True)
     r.add_argument("--threads", type=threads_count, default=None)
     r.add_argument("--checkpoint", default=None, help="checkpoint file: resume from it, update it")
-    r.add_argument("--checkpoint-every", type=float, default=None, metavar="SECONDS",
-                   help="wall seconds between checkpoints (default 600 or $SANDBOIL_CHECKPOINT_INTERVAL)")
+    r.add_argument("--checkpoint-every", type=wall_seconds, default=None, metavar="SECONDS",
+                   help="wall seconds between checkpoints (default 600 or $SANDBOIL_CHECKPOINT_INTERVAL; 0: "
+                   "every step); needs --checkpoint")
     r.add_argument("--paraview", default=None, metavar="DIR",
                    help="also write ParaView files (particles + fluid field) at every output time")
     r.set_defaults(func=cmd_run)

@@ -641,7 +641,17 @@ def run_scene(
     config = scene.model_dump(mode="json")
     chash = config_hash(config)
     if checkpoint_interval_s is None:
-        checkpoint_interval_s = float(os.environ.get("SANDBOIL_CHECKPOINT_INTERVAL", CHECKPOINT_INTERVAL_S))
+        env = os.environ.get("SANDBOIL_CHECKPOINT_INTERVAL")
+        try:
+            checkpoint_interval_s = CHECKPOINT_INTERVAL_S if env is None else float(env)
+        except ValueError:
+            checkpoint_interval_s = float("nan")
+        if not checkpoint_interval_s >= 0:
+            raise ConfigError([f"$SANDBOIL_CHECKPOINT_INTERVAL = {env!r}: wall seconds between checkpoints "
+                               "must be a number >= 0 (0: every step); unset it for the default "
+                               f"{CHECKPOINT_INTERVAL_S:g} s"])
+    elif not checkpoint_interval_s >= 0:
+        raise ConfigError([f"checkpoint_interval_s = {checkpoint_interval_s}: must be >= 0 wall seconds"])
     num, units, coupled, particles = build(scene, out_path, threads)
     radius, density = particles.radius.copy(), particles.density.copy()
     fluid_run = coupled is not None

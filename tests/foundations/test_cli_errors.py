@@ -34,6 +34,8 @@ from solver.bench import stream as bench_stream
      "--threads: 0: needs at least 1 thread"),
     (solver_cli.main, ["pack", "config/tiny.yaml", "--out", "/tmp/x.nc", "--threads", "-3"],
      "--threads: -3: needs at least 1 thread"),
+    (solver_cli.main, ["run", "config/scenes/seepage_column.yaml", "--out", "/tmp/x.nc", "--checkpoint",
+                       "/tmp/c.nc", "--checkpoint-every", "-5"], "must be >= 0 (0: every step)"),
     (stress.main, ["config/tiny.yaml", "--out", "/tmp/x.nc"], "not a netCDF run file"),
     (plots.main, ["config/tiny.yaml", "--outdir", "/tmp/x"], "not a netCDF file; it reads as text"),
 ])
@@ -49,3 +51,17 @@ def test_accuracy_cli_names_a_missing_table_without_a_traceback(capsys):
     assert accuracy_cli.main(argv) == 2
     err = capsys.readouterr().err
     assert "analysis.accuracy choose" in err and "/nonexistent/accuracy.nc" in err and "Traceback" not in err
+
+
+def test_checkpoint_interval_without_a_checkpoint_or_from_a_bad_environment(monkeypatch, capsys):
+    """`--checkpoint-every` without `--checkpoint` would do nothing, and $SANDBOIL_CHECKPOINT_INTERVAL
+    that is not a number of seconds >= 0 would checkpoint at every step or crash: both exit 2 before
+    the run starts, naming the option or the variable and the fix."""
+    scene = "config/scenes/seepage_column.yaml"
+    assert solver_cli.main(["run", scene, "--out", "/tmp/never.nc", "--checkpoint-every", "5"]) == 2
+    assert "without --checkpoint" in capsys.readouterr().err
+    for bad in ("abc", "-1", "nan"):
+        monkeypatch.setenv("SANDBOIL_CHECKPOINT_INTERVAL", bad)
+        argv = ["run", scene, "--out", "/tmp/never.nc", "--checkpoint", "/tmp/never_ck.nc"]
+        assert solver_cli.main(argv) == 2
+        assert "$SANDBOIL_CHECKPOINT_INTERVAL" in capsys.readouterr().err
