@@ -93,6 +93,27 @@ def cmd_check(args: argparse.Namespace) -> int:
     return 0
 
 
+def check_output(path: str, flag: str = "--out", folder: bool = False, example: str = "run.nc") -> None:
+    """Refuse, before any work, an output that could not be written at the end: an existing directory
+    where a file is wanted (or a file where a folder is), or a folder that cannot be made or written.
+    The folder is made here (as the writers would)."""
+    import os
+    from pathlib import Path
+
+    p = Path(path)
+    if folder and p.exists() and not p.is_dir():
+        raise ConfigError([f"{flag} {path} is a file, not a folder: give a folder for the output files"])
+    if not folder and p.is_dir():
+        raise ConfigError([f"{flag} {path} is a folder: give the file to write, e.g. {p / example}"])
+    where = p if folder else p.parent
+    try:
+        where.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise ConfigError([f"{flag} {path}: cannot make the folder {where}: {exc.strerror}"]) from None
+    if not os.access(where, os.W_OK):
+        raise ConfigError([f"{flag} {path}: the folder {where} is not writable; choose another place"])
+
+
 def _not_a_scene(path: str, data: dict) -> None:
     """Refuse a sweep or packing config where a scene is wanted, saying how to run it instead."""
     if packing_part(data) is not None:
@@ -110,6 +131,7 @@ def _not_a_scene(path: str, data: dict) -> None:
 def cmd_pack(args: argparse.Namespace) -> int:
     from solver.packing import pack_from_config
 
+    check_output(args.out, example="packing.nc")
     data = load_yaml(args.config)
     if packing_part(data) is not None:
         data = packing_part(data)
@@ -126,6 +148,11 @@ def cmd_pack(args: argparse.Namespace) -> int:
 def cmd_run(args: argparse.Namespace) -> int:
     from solver.coupling.run import run_scene
 
+    check_output(args.out)
+    if args.checkpoint is not None:
+        check_output(args.checkpoint, "--checkpoint", example="checkpoint.nc")
+    if args.paraview is not None:
+        check_output(args.paraview, "--paraview", folder=True)
     if args.checkpoint_every is not None and args.checkpoint is None:
         raise ConfigError([f"--checkpoint-every {args.checkpoint_every:g} without --checkpoint: there is no "
                            "checkpoint file to write; add --checkpoint FILE (or drop --checkpoint-every)"])

@@ -65,3 +65,27 @@ def test_checkpoint_interval_without_a_checkpoint_or_from_a_bad_environment(monk
         argv = ["run", scene, "--out", "/tmp/never.nc", "--checkpoint", "/tmp/never_ck.nc"]
         assert solver_cli.main(argv) == 2
         assert "$SANDBOIL_CHECKPOINT_INTERVAL" in capsys.readouterr().err
+
+
+def test_an_output_that_could_not_be_written_is_refused_before_the_run(tmp_path, capsys):
+    """An existing folder given as --out (or --checkpoint), a file given as --paraview's folder, or a
+    folder that cannot be made: exit 2 before any work, naming the option and the fix (a folder as --out
+    used to run the whole scene and then fail in os.replace, the run lost)."""
+    scene = "config/scenes/seepage_column.yaml"
+    folder, afile = tmp_path / "a_folder", tmp_path / "a_file"
+    folder.mkdir()
+    afile.write_text("x")
+    cases = [
+        (["run", scene, "--out", str(folder)], "--out", "is a folder"),
+        (["run", scene, "--out", str(tmp_path / "r.nc"), "--checkpoint", str(folder)], "--checkpoint",
+         "is a folder"),
+        (["run", scene, "--out", str(tmp_path / "r.nc"), "--paraview", str(afile)], "--paraview",
+         "is a file"),
+        (["run", scene, "--out", str(afile / "r.nc")], "--out", "cannot make the folder"),
+        (["pack", "config/tiny.yaml", "--out", str(folder)], "--out", "is a folder"),
+    ]
+    for argv, flag, what in cases:
+        assert solver_cli.main(argv) == 2, argv
+        err = capsys.readouterr().err
+        assert flag in err and what in err, err
+    assert not (tmp_path / "r.nc").exists()
