@@ -233,6 +233,10 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--sweep-config", default=None,
                         help="the resolved sweep config (YAML) to store in the provenance attributes")
     args = parser.parse_args(argv)
+    from solver.io.outputs import output_problem
+
+    if (problem := output_problem(args.out, example="sweep.nc")) is not None:
+        parser.error(f"--out {problem}")
     try:
         path = write_sweep(args.gradients, args.inputs, args.out, args.profile_time, args.sweep_config)
     except (OSError, ValueError) as exc:  # a usage error: one line naming the cause, no traceback

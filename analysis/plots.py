@@ -368,6 +368,10 @@ def main(argv: list[str] | None = None) -> int:
                              "profile_time_s, else the last output)")
     args = parser.parse_args(argv)
     from analysis.floors import default_time, load_sweep
+    from solver.io.outputs import output_problem
+
+    if (problem := output_problem(args.outdir, folder=True)) is not None:
+        parser.error(f"--outdir {problem}")
 
     ds = load_sweep(parser, args.sweep)
     try:

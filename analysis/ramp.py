@@ -311,6 +311,12 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--plot", help="stress_path.png to write")
     ap.add_argument("--report", help="ramp.md to write")
     args = ap.parse_args(argv)
+    from solver.io.outputs import output_problem
+
+    for flag, path, example in (("--out", args.out, "ramp.nc"), ("--plot", args.plot, "stress_path.png"),
+                                ("--report", args.report, "ramp.md")):
+        if path is not None and (problem := output_problem(path, example=example)) is not None:
+            ap.error(f"{flag} {problem}")
     try:
         data = yaml.safe_load(Path(args.ramp).read_text())
         ramp = validate(Ramp, (data or {}).get("ramp"), source=f"{args.ramp}: ramp.")

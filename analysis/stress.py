@@ -533,6 +533,10 @@ def main(argv: list[str] | None = None) -> int:
         parser.error(f"run file {args.run!r} does not exist: run `python -m solver run` (or the sweep) first")
     if args.layers < 1:
         parser.error(f"--layers {args.layers}: needs at least 1 layer (the study uses 5)")
+    from solver.io.outputs import output_problem
+
+    if (problem := output_problem(args.out, example="stress.nc")) is not None:
+        parser.error(f"--out {problem}")
     try:
         path = write_stress(args.run, args.out, args.layers)
     except (ValueError, KeyError) as exc:  # a run the analysis cannot read: say which and why

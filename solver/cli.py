@@ -94,24 +94,12 @@ def cmd_check(args: argparse.Namespace) -> int:
 
 
 def check_output(path: str, flag: str = "--out", folder: bool = False, example: str = "run.nc") -> None:
-    """Refuse, before any work, an output that could not be written at the end: an existing directory
-    where a file is wanted (or a file where a folder is), or a folder that cannot be made or written.
-    The folder is made here (as the writers would)."""
-    import os
-    from pathlib import Path
+    """Refuse, before any work, an output that could not be written at the end (solver.io.outputs)."""
+    from solver.io.outputs import output_problem
 
-    p = Path(path)
-    if folder and p.exists() and not p.is_dir():
-        raise ConfigError([f"{flag} {path} is a file, not a folder: give a folder for the output files"])
-    if not folder and p.is_dir():
-        raise ConfigError([f"{flag} {path} is a folder: give the file to write, e.g. {p / example}"])
-    where = p if folder else p.parent
-    try:
-        where.mkdir(parents=True, exist_ok=True)
-    except OSError as exc:
-        raise ConfigError([f"{flag} {path}: cannot make the folder {where}: {exc.strerror}"]) from None
-    if not os.access(where, os.W_OK):
-        raise ConfigError([f"{flag} {path}: the folder {where} is not writable; choose another place"])
+    problem = output_problem(path, folder=folder, example=example)
+    if problem is not None:
+        raise ConfigError([f"{flag} {problem}"])
 
 
 def _not_a_scene(path: str, data: dict) -> None:

@@ -89,3 +89,25 @@ def test_an_output_that_could_not_be_written_is_refused_before_the_run(tmp_path,
         err = capsys.readouterr().err
         assert flag in err and what in err, err
     assert not (tmp_path / "r.nc").exists()
+
+
+def test_analysis_outputs_are_checked_before_the_analysis(tmp_path, capsys):
+    """The analysis commands refuse a folder given for their output file (a file for plots' folder)
+    before reading their inputs: exit 2 naming the option (they ended in a traceback from os.replace)."""
+    from analysis import ramp
+
+    folder, afile = tmp_path / "a_folder", tmp_path / "a_file"
+    folder.mkdir()
+    afile.write_text("x")
+    inp = str(afile)  # an input that exists (never read: the output is refused first)
+    cases = [
+        (stress.main, [inp, "--out", str(folder)], "--out"),
+        (collect.main, ["--gradients", "0.5", "--inputs", inp, "--out", str(folder)], "--out"),
+        (plots.main, [inp, "--outdir", str(afile)], "--outdir"),
+        (ramp.main, [inp, "--ramp", inp, "--out", str(tmp_path / "r.nc"), "--plot", str(folder)], "--plot"),
+    ]
+    for main, argv, flag in cases:
+        with pytest.raises(SystemExit) as exc:
+            main(argv)
+        err = capsys.readouterr().err
+        assert exc.value.code == 2 and flag in err and ("is a folder" in err or "is a file" in err), err
