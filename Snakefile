@@ -12,6 +12,7 @@ from pathlib import Path
 import yaml
 
 from solver.config import ConfigError, dump_yaml
+from solver.io.outputs import output_problem
 from solver.sweep import GRADIENT_ID_REGEX, gradient_id, load_sweep, resolved_parts, write_if_changed
 
 
@@ -27,6 +28,12 @@ try:
     SWEEP = load_sweep(config, source="config: ")
 except ConfigError as exc:
     sys.stderr.write(f"error: invalid sweep configuration:\n{exc}\n")
+    raise SystemExit(2)
+# the results folder, made now (the resolved config is written into it below): a file in its place, or
+# a folder that cannot be made, is the config's error, not a traceback
+_problem = output_problem(SWEEP.output_dir, folder=True)
+if _problem is not None:
+    sys.stderr.write(f"error: invalid sweep configuration:\n- config: output_dir {_problem}\n")
     raise SystemExit(2)
 
 OUT = SWEEP.output_dir

@@ -72,6 +72,22 @@ def test_invalid_sweep_config_stops_parse_with_clear_error(tmp_path):
     assert "Traceback" not in err
 
 
+def test_an_output_dir_that_is_a_file_stops_parse_with_clear_error(tmp_path):
+    """output_dir naming an existing file: the Snakefile says so (it made NotADirectoryError's traceback
+    when writing the resolved config into it)."""
+    cfg = default_cfg()
+    afile = tmp_path / "results"
+    afile.write_text("not a folder")
+    cfg["output_dir"] = str(afile)
+    cfgfile = tmp_path / "bad.yaml"
+    cfgfile.write_text(yaml.safe_dump(cfg))
+    r = subprocess.run([sys.executable, "-m", "snakemake", "-n", "--configfile", str(cfgfile)],
+                       capture_output=True, text=True, cwd=ROOT)
+    err = r.stdout + r.stderr
+    assert r.returncode != 0 and "Traceback" not in err and "NotADirectoryError" not in err
+    assert f"output_dir {afile} is a file, not a folder" in err
+
+
 @pytest.mark.parametrize("key, value, message", [
     ("cells_per_diameter", 4, "below the minimum 6; set numerics.cells_per_diameter >= 6"),
     ("tau_target", 0.505, "is below tau_min = 0.51 for TRT"),
