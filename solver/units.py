@@ -156,11 +156,25 @@ def summarise_particles(scene: Scene) -> tuple[ParticleSummary | None, list[str]
         ]
     import xarray as xr
 
-    with xr.open_dataset(path) as ds:
-        radius = ds["radius"].values
-        rho = ds["particle_density"].values
-        h = float(ds.attrs.get("bed_height_m", np.nan))
-        n = float(ds.attrs.get("porosity_bulk", np.nan))
+    from solver.io.netcdf import require_netcdf
+
+    where = f"particles.packing_file = {str(path)!r}"
+    try:
+        require_netcdf(path, "netCDF packing (python -m solver pack writes one)")
+        with xr.open_dataset(path) as ds:
+            missing = [v for v in ("position", "radius", "particle_density") if v not in ds]
+            if missing:
+                return None, [f"{where}: lacks {missing}: not a packing file of `python -m solver pack`"]
+            if "time" in ds.dims:
+                return None, [f"{where} is a run file (a time series), not a packing: give the packing "
+                              "`python -m solver pack` wrote (a run's particles at one time: write them "
+                              "as one with python -m solver pack's format, docs/architecture.md)"]
+            radius = ds["radius"].values
+            rho = ds["particle_density"].values
+            h = float(ds.attrs.get("bed_height_m", np.nan))
+            n = float(ds.attrs.get("porosity_bulk", np.nan))
+    except (OSError, ValueError) as exc:
+        return None, [f"{where}: {exc}; give the file `python -m solver pack` wrote"]
     return (
         ParticleSummary(
             len(radius), 2 * radius.min(), 2 * radius.max(), rho.min(), rho.max(), True,
@@ -370,12 +384,14 @@ def derive_numerics(scene: Scene) -> DerivedNumerics:
     if nm.dx_m is not None:
         dx = nm.dx_m
     elif parts is None:
+        # no particles, or a packing file that could not be read (its error, ``perr``, is in ``errors``
+        # already: the diameter is then unknown, not missing, and a second message would mislead)
         raise ConfigError(
             errors
-            + [
+            + ([] if perr else [
                 f"numerics.cells_per_diameter = {nm.cells_per_diameter:g}: the scene has no particles to "
                 "take a diameter from; give numerics.dx_m instead"
-            ]
+            ])
         )
     else:
         dx = parts.d_min / nm.cells_per_diameter

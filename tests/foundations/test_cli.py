@@ -163,3 +163,30 @@ def test_check_and_run_on_a_packing_config(tmp_path):
     r = run("run", str(part), "--out", str(tmp_path / "x.nc"))
     assert r.returncode == 2 and "Traceback" not in r.stderr and "required field" not in r.stderr
     assert "is a packing config" in r.stderr and "python -m solver pack" in r.stderr
+
+
+def test_a_packing_file_that_is_not_a_packing_is_named(tmp_path):
+    """particles.packing_file naming a YAML, a netCDF without the packing's variables, or a run file (a
+    time series): `check` exits 2 with what the file is and nothing else (it was xarray's backend list
+    in a traceback; a run file passed as a packing)."""
+    import numpy as np
+    import xarray as xr
+
+    d = yaml.safe_load((ROOT / "config/scenes/settling_sphere.yaml").read_text())
+    d["particles"] = {"packing_file": str(ROOT / "config/tiny.yaml")}
+    d["numerics"].pop("dx_m", None)
+    d["numerics"]["cells_per_diameter"] = 8
+    other = tmp_path / "other.nc"
+    xr.Dataset({"x": ("n", np.arange(3.0))}).to_netcdf(other)
+    run_like = tmp_path / "run.nc"
+    xr.Dataset({"position": (("time", "particle", "axis"), np.zeros((2, 1, 3))),
+                "radius": ("particle", [0.005]),
+                "particle_density": ("particle", [2650.0])}).to_netcdf(run_like)
+    for path, what in ((ROOT / "config/tiny.yaml", "not a netCDF packing"), (other, "lacks ['position'"),
+                       (run_like, "is a run file (a time series), not a packing")):
+        d["particles"] = {"packing_file": str(path)}
+        f = tmp_path / "scene.yaml"
+        f.write_text(yaml.safe_dump(d))
+        r = run("check", str(f))
+        assert r.returncode == 2 and "Traceback" not in r.stderr, r.stderr
+        assert what in r.stderr and "no particles to take a diameter" not in r.stderr, r.stderr
