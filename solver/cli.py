@@ -119,7 +119,6 @@ def _not_a_scene(path: str, data: dict) -> None:
 def cmd_pack(args: argparse.Namespace) -> int:
     from solver.packing import pack_from_config
 
-    check_output(args.out, example="packing.nc")
     data = load_yaml(args.config)
     if packing_part(data) is not None:
         data = packing_part(data)
@@ -129,6 +128,7 @@ def cmd_pack(args: argparse.Namespace) -> int:
         cfg = load_sweep(data, source=f"{args.config}: ").packing
     else:
         cfg = validate(PackingConfig, data, source=f"{args.config}: ")
+    check_output(args.out, example="packing.nc")
     pack_from_config(cfg, args.out, threads=args.threads)
     return 0
 
@@ -136,17 +136,16 @@ def cmd_pack(args: argparse.Namespace) -> int:
 def cmd_run(args: argparse.Namespace) -> int:
     from solver.coupling.run import run_scene
 
+    _not_a_scene(args.scene, load_yaml(args.scene))
+    scene = load_scene(args.scene)  # the input's errors first, then the outputs'
+    if args.checkpoint_every is not None and args.checkpoint is None:
+        raise ConfigError([f"--checkpoint-every {args.checkpoint_every:g} without --checkpoint: there is no "
+                           "checkpoint file to write; add --checkpoint FILE (or drop --checkpoint-every)"])
     check_output(args.out)
     if args.checkpoint is not None:
         check_output(args.checkpoint, "--checkpoint", example="checkpoint.nc")
     if args.paraview is not None:
         check_output(args.paraview, "--paraview", folder=True)
-    if args.checkpoint_every is not None and args.checkpoint is None:
-        raise ConfigError([f"--checkpoint-every {args.checkpoint_every:g} without --checkpoint: there is no "
-                           "checkpoint file to write; add --checkpoint FILE (or drop --checkpoint-every)"])
-
-    _not_a_scene(args.scene, load_yaml(args.scene))
-    scene = load_scene(args.scene)
     run_scene(scene, args.out, threads=args.threads, checkpoint=args.checkpoint,
               checkpoint_interval_s=args.checkpoint_every, paraview_dir=args.paraview)
     return 0
