@@ -175,17 +175,17 @@ class SweepConfig(Strict):
                 "column.lateral is periodic but packing.periodic_xy is false: the bed would have wall "
                 "gaps at periodic faces; set packing.periodic_xy: true"
             )
-        self._check_numerics(depth)
+        self._check_numerics()
         return self
 
-    def _check_numerics(self, bed_height_m: float) -> None:  # bed_height_m: estimated_bed_height_m()
+    def _check_numerics(self) -> None:
         """The units module's limits (resolution, tau, Mach, drho/rho, DEM steps: solver/units.py) on the
         seep scene of the largest gradient, now rather than after the warmup and the pack. The bed
         height is the estimate at porosity 0.4; the real bed, a little looser and so taller, carries a
         larger head and asks a little more of drho/rho, so the scene rule checks the real one again."""
         from solver.units import derive_numerics
 
-        i_max = self.largest_gradient()
+        i_max, bed_height_m = self.largest_gradient(), self.estimated_bed_height_m()
         try:
             derive_numerics(self.estimated_scene())
         except ConfigError as exc:
