@@ -133,6 +133,9 @@ def main(argv=None) -> int:
         p.error("--size >= 2, --repeat >= 1 and --steps >= 1 are required")
     check_lists(p, ("--stencils", a.stencils, STENCILS), ("--precisions", a.precisions, PRECISIONS),
                 ("--layouts", a.layouts, LAYOUTS), ("--psm", a.psm, ("0", "1")))
+    if not 1 <= a.threads <= numba.config.NUMBA_NUM_THREADS:
+        p.error(f"--threads {a.threads}: must lie in [1, {numba.config.NUMBA_NUM_THREADS}] (Numba's threads "
+                "here, NUMBA_NUM_THREADS)")
     numba.set_num_threads(a.threads)
     if not a.json:
         print(machine_line(), flush=True)

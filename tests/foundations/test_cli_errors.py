@@ -19,6 +19,8 @@ from solver.bench import stream as bench_stream
     (bench_lbm.main, ["--stencils", "D3Q27"], "--stencils"),
     (bench_lbm.main, ["--precisions", "float16"], "--precisions"),
     (bench_lbm.main, ["--size", "1"], "--size"),
+    (bench_lbm.main, ["--threads", "0"], "--threads 0: must lie in [1,"),
+    (bench_lbm.main, ["--threads", "999"], "--threads 999: must lie in [1,"),
     (bench_compile.main, ["--stencils", "X"], "--stencils"),
     (bench_compile.main, ["--jobs", "0"], "--jobs"),
     (bench_compile.main, ["--jobs", "two"], "--jobs"),
