@@ -206,7 +206,11 @@ def main(argv: list[str] | None = None) -> int:
     if getattr(args, "threads", None):
         import numba
 
-        numba.set_num_threads(max(1, min(args.threads, numba.config.NUMBA_NUM_THREADS)))
+        most = numba.config.NUMBA_NUM_THREADS
+        if args.threads > most:  # said, not silent: the run's speed depends on it
+            print(f"note: --threads {args.threads} is more than the {most} threads Numba has here "
+                  f"(NUMBA_NUM_THREADS); running on {most}", file=sys.stderr)
+        numba.set_num_threads(min(args.threads, most))
     try:
         return args.func(args)
     except ConfigError as exc:

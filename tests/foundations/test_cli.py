@@ -190,3 +190,13 @@ def test_a_packing_file_that_is_not_a_packing_is_named(tmp_path):
         r = run("check", str(f))
         assert r.returncode == 2 and "Traceback" not in r.stderr, r.stderr
         assert what in r.stderr and "no particles to take a diameter" not in r.stderr, r.stderr
+
+
+def test_more_threads_than_numba_has_is_said(tmp_path):
+    """`--threads` above NUMBA_NUM_THREADS runs on those it has and says so (it was silent)."""
+    import numba
+
+    most = numba.config.NUMBA_NUM_THREADS
+    r = run("pack", "config/tiny.yaml", "--out", str(tmp_path / "p.nc"), "--threads", str(most + 7))
+    assert r.returncode == 0, r.stderr
+    assert f"--threads {most + 7} is more than the {most} threads Numba has here" in r.stderr
