@@ -68,6 +68,12 @@ def load_table(table) -> list[dict]:
         if p.suffix == ".json":  # a list of records, or the solver's table with its planner points
             data = json.loads(p.read_text())
             return data["planner_points"] if isinstance(data, dict) else data
+        from solver.io.netcdf import require_netcdf
+
+        try:
+            require_netcdf(p, "netCDF accuracy table (analysis.accuracy collect writes one) nor a .json")
+        except ValueError as exc:
+            raise ValueError(f"{p}: {exc}") from None
         with xr.open_dataset(p) as ds:
             return from_dataset(ds.load())
     return list(table)

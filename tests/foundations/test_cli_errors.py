@@ -48,6 +48,13 @@ def test_bad_option_is_a_usage_error(main, argv, names, capsys):
     assert names in capsys.readouterr().err
 
 
+def test_accuracy_cli_names_a_yaml_given_for_its_table(capsys):
+    argv = ["choose", "config/tiny.yaml", "--case", "drag", "--target", "0.05"]
+    assert accuracy_cli.main(argv) == 2
+    err = capsys.readouterr().err
+    assert "config/tiny.yaml: not a netCDF accuracy table" in err and "IO backends" not in err
+
+
 def test_accuracy_cli_names_a_missing_table_without_a_traceback(capsys):
     argv = ["choose", "/nonexistent/accuracy.nc", "--case", "drag", "--target", "0.05"]
     assert accuracy_cli.main(argv) == 2
