@@ -374,6 +374,17 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--out", required=True, help="folder for particles.pvd and particles/*.vtu")
     parser.add_argument("--times", type=float, nargs="+", help="simulated times [s] (default: every output)")
     args = parser.parse_args(argv)
+    from solver.io.netcdf import require_netcdf
+    from solver.io.outputs import output_problem
+
+    if not Path(args.run).is_file():
+        parser.error(f"run file {args.run!r} does not exist: run `python -m solver run` first")
+    try:
+        require_netcdf(args.run, "netCDF run file (python -m solver run writes one)")
+    except ValueError as exc:
+        parser.error(f"{args.run}: {exc}")
+    if (problem := output_problem(args.out, folder=True)) is not None:
+        parser.error(f"--out {problem}")
     try:
         pvd = export_run(args.run, args.out, args.times)
     except (ValueError, FileNotFoundError, KeyError) as exc:

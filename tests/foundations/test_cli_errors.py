@@ -12,6 +12,7 @@ from solver.bench import coupled as bench_coupled
 from solver.bench import dem as bench_dem
 from solver.bench import lbm as bench_lbm
 from solver.bench import stream as bench_stream
+from solver.io import vtk
 
 
 @pytest.mark.parametrize(("main", "argv", "names"), [
@@ -39,6 +40,8 @@ from solver.bench import stream as bench_stream
     (solver_cli.main, ["run", "config/scenes/seepage_column.yaml", "--out", "/tmp/x.nc", "--checkpoint",
                        "/tmp/c.nc", "--checkpoint-every", "-5"], "must be >= 0 (0: every step)"),
     (stress.main, ["config/tiny.yaml", "--out", "/tmp/x.nc"], "not a netCDF run file"),
+    (vtk.main, ["config/tiny.yaml", "--out", "/tmp/x"], "not a netCDF run file"),
+    (vtk.main, ["/nonexistent/run.nc", "--out", "/tmp/x"], "does not exist"),
     (plots.main, ["config/tiny.yaml", "--outdir", "/tmp/x"], "not a netCDF file; it reads as text"),
 ])
 def test_bad_option_is_a_usage_error(main, argv, names, capsys):
@@ -115,6 +118,9 @@ def test_analysis_outputs_are_checked_before_the_analysis(tmp_path, capsys):
         (plots.main, [inp, "--outdir", str(afile)], "--outdir"),
         (ramp.main, [inp, "--ramp", inp, "--out", str(tmp_path / "r.nc"), "--plot", str(folder)], "--plot"),
     ]
+    nc = tmp_path / "run.nc"  # netCDF's magic: the output check is reached
+    nc.write_bytes(b"\x89HDF\r\n\x1a\n")
+    cases.append((vtk.main, [str(nc), "--out", str(afile)], "--out"))
     for main, argv, flag in cases:
         with pytest.raises(SystemExit) as exc:
             main(argv)
