@@ -43,6 +43,9 @@ OPTIONAL_PER_LAYER = ("coordination_number", "sliding_fraction")
 SHARED_ATTRS = ("particle_density", "fluid_density", "fluid_viscosity", "gravity")
 
 
+# what a stress file (analysis.stress) holds that collect reads first: a run file or another netCDF lacks them
+STRESS_VARIABLES = ("effective_stress_zz", "layer_depth", "layer_top", "layer_bottom", "bed_height")
+
 def _same_float(values: list[float], name: str, rtol: float = 1e-9) -> float:
     ref = values[0]
     for k, v in enumerate(values):
@@ -190,10 +193,20 @@ def write_sweep(gradients: list[float], inputs: list[str | os.PathLike], out_pat
         if not Path(p).is_file():
             raise ValueError(f"stress file {str(p)!r} does not exist: run the stress rule for its gradient "
                              "first (snakemake -j2)")
+    from solver.io.netcdf import require_netcdf
+
     datasets = []
     try:
         for p in inputs:
+            try:
+                require_netcdf(p, "netCDF stress file (analysis.stress writes one)")
+            except ValueError as exc:
+                raise ValueError(f"{p}: {exc}") from None
             with xr.open_dataset(p, decode_times=False, decode_timedelta=False) as ds:
+                missing = [v for v in STRESS_VARIABLES if v not in ds]
+                if missing:
+                    raise ValueError(f"{p} lacks {missing}: not a stress file of analysis.stress (a run "
+                                     "file? run `python -m analysis.stress RUN.nc --out STRESS.nc` first)")
                 datasets.append(ds.load())
         sweep = collect(list(gradients), datasets, [str(p) for p in inputs])
     finally:

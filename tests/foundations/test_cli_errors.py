@@ -41,6 +41,8 @@ from solver.io import vtk
                        "/tmp/c.nc", "--checkpoint-every", "-5"], "must be >= 0 (0: every step)"),
     (stress.main, ["config/tiny.yaml", "--out", "/tmp/x.nc"], "not a netCDF run file"),
     (vtk.main, ["config/tiny.yaml", "--out", "/tmp/x"], "not a netCDF run file"),
+    (collect.main, ["--gradients", "0.5", "--inputs", "config/tiny.yaml", "--out", "/tmp/x.nc"],
+     "config/tiny.yaml: not a netCDF stress file"),
     (vtk.main, ["/nonexistent/run.nc", "--out", "/tmp/x"], "does not exist"),
     (plots.main, ["config/tiny.yaml", "--outdir", "/tmp/x"], "not a netCDF file; it reads as text"),
 ])
@@ -126,3 +128,17 @@ def test_analysis_outputs_are_checked_before_the_analysis(tmp_path, capsys):
             main(argv)
         err = capsys.readouterr().err
         assert exc.value.code == 2 and flag in err and ("is a folder" in err or "is a file" in err), err
+
+
+def test_collect_names_a_run_file_given_for_a_stress_file(tmp_path, capsys):
+    """A netCDF that is not a stress file (a run file, say) is named with what it lacks (it was a
+    KeyError traceback deep in collect)."""
+    import numpy as np
+    import xarray as xr
+
+    run_like = tmp_path / "run.nc"
+    xr.Dataset({"position": (("time", "particle", "axis"), np.zeros((2, 1, 3)))}).to_netcdf(run_like)
+    with pytest.raises(SystemExit) as exc:
+        collect.main(["--gradients", "0.5", "--inputs", str(run_like), "--out", str(tmp_path / "s.nc")])
+    err = capsys.readouterr().err
+    assert exc.value.code == 2 and "lacks ['effective_stress_zz'" in err and "not a stress file" in err
