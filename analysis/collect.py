@@ -41,10 +41,9 @@ PER_LAYER = ("terzaghi_stress_zz", "buoyant_weight_above", "excess_pore_pressure
 # existed lack them): the contact network of each layer (analysis/stress.py, contact_network)
 OPTIONAL_PER_LAYER = ("coordination_number", "sliding_fraction")
 SHARED_ATTRS = ("particle_density", "fluid_density", "fluid_viscosity", "gravity")
-
-
 # what a stress file (analysis.stress) holds that collect reads first: a run file or another netCDF lacks them
 STRESS_VARIABLES = ("effective_stress_zz", "layer_depth", "layer_top", "layer_bottom", "bed_height")
+
 
 def _same_float(values: list[float], name: str, rtol: float = 1e-9) -> float:
     ref = values[0]

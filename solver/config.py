@@ -458,8 +458,10 @@ def load_yaml(path: str | Path) -> dict[str, Any]:
     except OSError as exc:
         raise ConfigError([f"cannot read {path}: {exc.strerror}"]) from None
     except UnicodeDecodeError:
-        kind = " (a netCDF file: open it with xarray.open_dataset)" if path.read_bytes()[:4] in (
-            b"\x89HDF", b"CDF\x01", b"CDF\x02") else ""
+        from solver.io.netcdf import NETCDF_MAGIC
+
+        netcdf = path.read_bytes()[:4] in NETCDF_MAGIC
+        kind = " (a netCDF file: open it with xarray.open_dataset)" if netcdf else ""
         raise ConfigError([f"{path} is not a text file{kind}: give a YAML scene or config"]) from None
     try:
         data = yaml.safe_load(text)
