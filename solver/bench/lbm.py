@@ -4,15 +4,18 @@ Periodic box of size^3 cells, D3Q19 and D3Q15, float32 and float64, plain and wi
 30% of the cells, phi in (0, 1], in two layouts (``--layouts``): sphere-like blobs scattered through
 the box, and a slab at the bottom (a bed under fluid, as in the seepage column). Prints million
 lattice updates per second (median of ``repeat`` runs), the bytes moved per cell update (in-place
-AA: read + write every population once, no write-allocate; plus, with PSM, the solid index of every
-cell and the PSM slots -- B, slot cell, u_s read, the exchange written, per solid cell; the plane
-buffers they pass through stay in cache), the memory bandwidth of a STREAM-like in-place update
-kernel measured in the same run on the same footprint (solver.bench.stream), and the roofline
-fraction = MLUPS * bytes / bandwidth.
+AA: read + write every population once, no write-allocate; plus, with PSM, the PSM slots -- B, slot
+cell, u_s read, the exchange written, per solid cell; the plane buffers they pass through stay in
+cache), the memory bandwidth of a STREAM-like in-place update kernel measured in the same run on the
+same footprint (solver.bench.stream), and the roofline fraction = MLUPS * bytes / bandwidth.
+
+The cases of one stencil x precision run interleaved on one lattice (:func:`run_group`: round after
+round, each case once a round), and each PSM case prints ``PSM/plain``, the median over the rounds of
+the ratio within a round (``psm_over_plain`` in ``--json``; the issue 3 floor is >= 0.75).
 
 ``--lbmpy PYTHON`` runs the peer lbmpy D3Q19 SRT kernels (in-place AA and two-lattice pull,
-/work/shared/peers/lbmpy_bench.py; a Python with lbmpy 2.0 installed) right before each D3Q19 plain
-case, at the same size, precision and thread count, and prints the ratios.
+/work/shared/peers/lbmpy_bench.py; a Python with lbmpy 2.0 installed) right before the D3Q19
+cases of each precision, at the same size, precision and thread count, and prints the ratios.
 """
 
 from __future__ import annotations
@@ -33,6 +36,7 @@ from solver.bench import PRECISIONS, STENCILS, check_lists, cpuinfo_field, machi
 from solver.lbm import Fluid, Solid
 
 LAYOUTS = ("blobs", "slab")
+PSM_FLOOR = 0.75  # issue 3: the PSM step at >= 75 % of the plain rate
 
 
 def psm_field(shape, fraction=0.3, period=10.0, seed=0, layout="blobs"):
@@ -95,29 +99,22 @@ def run_lbmpy(python, script, size, threads, precision, mode) -> tuple[float | N
     return None, peer_failure(done.stderr or done.stdout, done.returncode)
 
 
-def run_case(size, stencil, collision, precision, psm, repeat, steps, bandwidth, layout="blobs"):
-    shape = (size, size, size)
-    fl = Fluid(shape, stencil=stencil, collision=collision, tau=0.6, precision=precision)
-    solid = None
-    if psm:  # the form the coupling steps with (psm.PSMField: slots in x-plane order), made once
-        solid, _ = fl.field_of(Solid(*psm_field(shape, layout=layout)))
-        index, m = solid.index, solid.n_slots
-    fl.step(2, solid=solid)  # compile / warm caches
-    times = []
-    for _ in range(repeat):
-        t0 = time.perf_counter()
-        fl.step(steps, solid=solid)
-        times.append((time.perf_counter() - t0) / steps)
+def _record(fl, size, stencil, collision, precision, psm, layout, times, bandwidth, solid=None):
+    """One case's record (the JSON line) from its timed runs (seconds a step)."""
     cells = size**3
     itemsize = np.dtype(fl.dtype).itemsize
     bpc = 2 * fl.vs.Q * itemsize
     if psm:
+        shape = (size, size, size)
+        index, m = solid.index, solid.n_slots
         # the kernel's chunks of 8 cells along z (the last of a row may be short: padded with fluid)
         pad = -shape[2] % 8
         solid_cells = np.pad(index >= 0, ((0, 0), (0, 0), (0, pad)))
         chunk_fraction = float(solid_cells.reshape(shape[0], shape[1], -1, 8).any(axis=3).mean())
-        # index; per slot B, its cell (int64, read twice), u_s and exchange (3 each, population dtype)
-        bpc += 4 + m / cells * (itemsize + 2 * 8 + 2 * 3 * itemsize)
+        # per slot: B, its cell (int64, read twice: the copy-in and the exchange's copy-out), u_s read
+        # and the exchange written (3 each, population dtype). No per-cell solid index: the bulk
+        # kernels mark a plane's solid cells from its slots, in cache (generated aa_step)
+        bpc += m / cells * (itemsize + 2 * 8 + 2 * 3 * itemsize)
     mlups = cells / statistics.median(times) / 1e6
     return {
         "stencil": stencil, "collision": collision, "precision": precision, "psm": bool(psm),
@@ -132,11 +129,52 @@ def run_case(size, stencil, collision, precision, psm, repeat, steps, bandwidth,
     }
 
 
+def run_group(size, stencil, collision, precision, cases, repeat, steps, bandwidth):
+    """Time the ``cases`` ((psm 0/1, layout or None), ...) of one stencil x precision on one lattice,
+    interleaved: ``repeat`` rounds, each running every case once (``steps`` steps), the order rotated
+    by one case a round. The VM this was developed on moves a case's speed by up to +-30 % within a
+    minute, so cases timed one after the other (until session 27) gave PSM / plain ratios from 0.41
+    to 1.01 for one kernel; the cases of a round see the same phase. Each PSM case's record gets
+    ``psm_over_plain``, the median over the rounds of (plain step time / PSM step time) in the same
+    round: the figure the issue 3 floor (>= PSM_FLOOR) is read from. One record per case, in order."""
+    shape = (size, size, size)
+    fl = Fluid(shape, stencil=stencil, collision=collision, tau=0.6, precision=precision)
+    # the form the coupling steps with (psm.PSMField: slots in x-plane order), made once per layout
+    solids = [fl.field_of(Solid(*psm_field(shape, layout=layout)))[0] if psm else None
+              for psm, layout in cases]
+    for solid in solids:
+        fl.step(2, solid=solid)  # compile / warm caches
+    times = [[] for _ in cases]
+    for r in range(repeat):
+        for k in range(len(cases)):
+            c = (k + r) % len(cases)
+            t0 = time.perf_counter()
+            fl.step(steps, solid=solids[c])
+            times[c].append((time.perf_counter() - t0) / steps)
+    recs = [_record(fl, size, stencil, collision, precision, psm, layout, times[c], bandwidth, solids[c])
+            for c, (psm, layout) in enumerate(cases)]
+    plain = next((c for c, (psm, _) in enumerate(cases) if not psm), None)
+    for c, (psm, _) in enumerate(cases):
+        if psm and plain is not None:
+            paired = [tp / ts for tp, ts in zip(times[plain], times[c], strict=True)]
+            recs[c]["psm_over_plain"] = round(statistics.median(paired), 3)
+            recs[c]["psm_over_plain_runs"] = [round(v, 3) for v in paired]
+            recs[c]["psm_over_plain_floor"] = PSM_FLOOR
+    return recs
+
+
+def run_case(size, stencil, collision, precision, psm, repeat, steps, bandwidth, layout="blobs"):
+    """One case alone (its record, no paired ratio): :func:`run_group` of that case."""
+    return run_group(size, stencil, collision, precision, [(int(psm), layout if psm else None)], repeat,
+                     steps, bandwidth)[0]
+
+
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(prog="python -m solver.bench lbm", description=__doc__.split("\n")[0])
     p.add_argument("--json", action="store_true", help="one JSON object per line")
     p.add_argument("--size", type=int, default=200, help="cube edge in cells (default 200)")
-    p.add_argument("--repeat", type=int, default=3, help="timed runs per case; the median is reported")
+    p.add_argument("--repeat", type=int, default=3,
+                   help="rounds of timed runs (each case once a round); medians reported")
     p.add_argument("--steps", type=int, default=4, help="steps per timed run (even: both AA parities)")
     p.add_argument("--threads", type=int, default=2)
     p.add_argument("--collision", default="BGK", choices=["BGK", "TRT"])
@@ -168,20 +206,19 @@ def main(argv=None) -> int:
                 bw_cache[footprint] = stream.measure_all(a.threads, mib=mib, repeat=3)["update_gbs"]
             cases = [(int(s), lay) for s in a.psm.split(",") for lay in
                      ((None,) if int(s) == 0 else tuple(a.layouts.split(",")))]
-            for psm, layout in cases:
-                peer, peer_err = {}, {}
-                if a.lbmpy and stencil == "D3Q19" and not psm:
-                    for mode in ("aa", "pullnt"):
-                        peer[mode], why = run_lbmpy(a.lbmpy, a.lbmpy_script, a.size, a.threads, precision,
-                                                    mode)
-                        if why:
-                            peer_err[mode] = why
-                            print(f"lbmpy peer ({mode}, {precision}) gave no figure: {why}", file=sys.stderr,
-                                  flush=True)
-                r = run_case(a.size, stencil, a.collision, precision, psm, a.repeat, a.steps,
-                             bw_cache[footprint], layout or "blobs")
+            peer, peer_err = {}, {}
+            if a.lbmpy and stencil == "D3Q19" and any(not psm for psm, _ in cases):
+                for mode in ("aa", "pullnt"):
+                    peer[mode], why = run_lbmpy(a.lbmpy, a.lbmpy_script, a.size, a.threads, precision, mode)
+                    if why:
+                        peer_err[mode] = why
+                        print(f"lbmpy peer ({mode}, {precision}) gave no figure: {why}", file=sys.stderr,
+                              flush=True)
+            recs = run_group(a.size, stencil, a.collision, precision, cases, a.repeat, a.steps,
+                             bw_cache[footprint])
+            for r in recs:
                 for mode, key in (("aa", "lbmpy_aa_mlups"), ("pullnt", "lbmpy_pull_mlups")):
-                    if mode in peer:
+                    if mode in peer and not r["psm"]:
                         r[key] = peer[mode]
                         ratio = round(r["mlups"] / peer[mode], 3) if peer[mode] else None
                         r[key.replace("_mlups", "_ratio")] = ratio
@@ -189,15 +226,19 @@ def main(argv=None) -> int:
                             r[key.replace("_mlups", "_error")] = peer_err[mode]
                 if a.json:
                     print(json.dumps(r | {"machine": machine()}), flush=True)
-                else:
-                    lay = f" ({r['psm_layout']})" if r["psm"] else ""
-                    print(f"{r['stencil']} {r['collision']} {r['precision']:7s} psm={int(r['psm'])}{lay}: "
-                          f"{r['mlups']:7.1f} MLUPS (runs {r['mlups_runs']}), {r['bytes_per_cell']} B/cell, "
-                          f"roof {r['bandwidth_gbs']} GB/s -> {100 * r['roofline_fraction']:.0f}%",
-                          flush=True)
-                    if "lbmpy_aa_mlups" in r:
-                        part = [f"{name} {r[k + '_mlups']} MLUPS (ours/{name} {r[k + '_ratio']})"
-                                if r[k + "_mlups"] else f"{name}: no figure (stderr says why)"
-                                for name, k in (("AA", "lbmpy_aa"), ("pull", "lbmpy_pull"))]
-                        print(f"    lbmpy same size/precision/threads: {part[0]}, {part[1]}", flush=True)
+                    continue
+                lay = f" ({r['psm_layout']})" if r["psm"] else ""
+                pair = ""
+                if "psm_over_plain" in r:
+                    met = "met" if r["psm_over_plain"] >= PSM_FLOOR else "NOT met"
+                    pair = f"; PSM/plain {r['psm_over_plain']:.3f} paired (floor {PSM_FLOOR}: {met})"
+                print(f"{r['stencil']} {r['collision']} {r['precision']:7s} psm={int(r['psm'])}{lay}: "
+                      f"{r['mlups']:7.1f} MLUPS (runs {r['mlups_runs']}), {r['bytes_per_cell']} B/cell, "
+                      f"roof {r['bandwidth_gbs']} GB/s -> {100 * r['roofline_fraction']:.0f}%{pair}",
+                      flush=True)
+                if "lbmpy_aa_mlups" in r:
+                    part = [f"{name} {r[k + '_mlups']} MLUPS (ours/{name} {r[k + '_ratio']})"
+                            if r[k + "_mlups"] else f"{name}: no figure (stderr says why)"
+                            for name, k in (("AA", "lbmpy_aa"), ("pull", "lbmpy_pull"))]
+                    print(f"    lbmpy same size/precision/threads: {part[0]}, {part[1]}", flush=True)
     return 0

@@ -49,3 +49,24 @@ def test_lbm_bench_psm_chunk_fraction_on_a_row_shorter_than_a_chunk():
     # slab: the cells with z < 0.3 * 5 (z = 0, 1) of every row, so every (short) row's one chunk holds solid
     assert rec["psm_chunk_fraction"] == 1.0
     assert 0.0 < rec["psm_fraction"] < 1.0
+
+
+def test_lbm_bench_pairs_each_psm_case_with_the_plain_runs_of_its_rounds():
+    """The PSM / plain ratio is read from runs interleaved in rounds (one plain and one PSM run per
+    round), not from cases timed minutes apart: each PSM record carries the per-round ratios and their
+    median, and the bytes a PSM cell update moves are the plain ones plus its slots' traffic only."""
+    import statistics
+
+    from solver.bench.lbm import PSM_FLOOR, run_group
+
+    recs = run_group(12, "D3Q15", "BGK", "float32", [(0, None), (1, "blobs"), (1, "slab")], 3, 2, 10.0)
+    plain, blobs, slab = recs
+    assert not plain["psm"] and "psm_over_plain" not in plain
+    for r in (blobs, slab):
+        runs = r["psm_over_plain_runs"]
+        assert len(runs) == 3 and all(v > 0 for v in runs)
+        assert r["psm_over_plain"] == round(statistics.median(runs), 3)
+        assert r["psm_over_plain_floor"] == PSM_FLOOR
+        # per slot: B (4 B), its cell read twice (2 x 8 B), u_s and the exchange (2 x 3 x 4 B)
+        extra = r["psm_fraction"] * (4 + 16 + 24)
+        assert abs(r["bytes_per_cell"] - (plain["bytes_per_cell"] + extra)) < 0.06
