@@ -7,12 +7,12 @@ Order of operations of one LBM step ``n -> n + 1`` (lattice time step ``dt``):
    the mapper's own u_s sums are skipped (it maps spheres at rest), u_s is formed in step 2;
 2. **collide-stream with PSM**: one LBM step on the solid list as a ``solver.lbm.psm.PSMField``
    (its slots in x-plane order, B per slot from phi) with the particles attached as rigid bodies
-   (``PSMField.attach_bodies``): each plane copies its slots' B into buffers in cache, forms u_s
-   there from the particles' velocities and spins on the map's (particle, cell) pairs, collides,
-   and sums each (particle, plane) entry's force and torque from the momentum exchange E (fluid ->
-   solid) still in cache -- the u_s refresh and the first pass of the force sum fused into the step
-   (u_s the sums of ``SolidMapper.update_velocity`` in its order, bit for bit; the loads those of
-   ``forces.hydrodynamic_loads`` summed per vector lane, equal to round-off;
+   (``PSMField.attach_bodies``): each plane reads B from the field's plane arrays (made per map),
+   forms u_s in buffers in cache from the particles' velocities and spins on the map's (particle,
+   cell) pairs, collides, and sums each (particle, plane) entry's force and torque from the momentum
+   exchange E (fluid -> solid) still in cache -- the u_s refresh and the first pass of the force sum
+   fused into the step (u_s the sums of ``SolidMapper.update_velocity`` in its order, bit for bit;
+   the loads those of ``forces.hydrodynamic_loads`` summed per vector lane, equal to round-off;
    tests/coupling/test_dense_field.py);
 3. **sum forces**: F_p, T_p from the entries' loads (:func:`solver.coupling.forces.entry_loads`), in
    SI; with

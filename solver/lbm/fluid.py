@@ -164,7 +164,8 @@ class Fluid:
         # the kernels' slot arguments without solid (never read): a field's types exactly (B, u_s and the
         # exchange in the population dtype), so that a lattice with and without solid runs one compiled
         # aa_step (another dtype here compiled it twice per float32 stencil, ~4.5 s cold each, measured)
-        self._no_slots = (np.zeros(shape[0] + 1, np.int64), np.zeros(0, np.int64), np.zeros(0, self.dtype),
+        self._no_slots = (np.zeros(shape[0] + 1, np.int64), np.zeros(0, np.int64),
+                          np.zeros((1, 1), self.dtype), np.zeros((1, 1), np.uint64),
                           np.zeros((0, 3), self.dtype), np.zeros((0, 3), self.dtype))
         # likewise the rigid-body arguments without bodies (psm.PSMField.attach_bodies' types)
         i8, z3 = np.zeros(0, np.int64), np.zeros((0, 3))
@@ -348,8 +349,8 @@ class Fluid:
         if field is None:
             args = (False, self._no_index, *self._no_slots)
         else:
-            args = (True, field.index, field.plane_offs, field.slot_cell, field.weight, field.u_s,
-                    field.exchange)
+            args = (True, field.index, field.plane_offs, field.slot_cell, field.plane_weight,
+                    field.plane_bits, field.u_s, field.exchange)
             if field.bodies is not None:
                 bodies = (True, *field.bodies)
         threads = self._threads()

@@ -285,8 +285,8 @@ def _collide_row(buf, out, c, w, prm, rho, ux, uy, uz, usq, uF):
 def _psm_row(buf, out, sidx, x, ys, zs, bw, sx_, sy_, sz_, ex_, ey_, ez_, nt, c, w, opp, prm, rho, ux, uy,
              uz, usq):
     """PSM blend (MISSION eq. 12, psm.py) on the solid cells of a row, from the plane buffers of the
-    generated aa_step (B, u_s of cell (y, z) at y nz + z) into which the plane's slots were copied;
-    writes the exchange there.
+    generated aa_step (B of cell (y, z) at y nz + z: the field's plane array; u_s there: the plane's
+    slots copied in, or formed from the rigid bodies); writes the exchange over u_s.
     Pairwise (a, abar): f^eq(rho, u_s) = sym +- anti, likewise f^eq(rho, u) for Noble-Torczynski.
     ``usq`` holds 1.5 u^2 of the fluid velocity (from _collide_row); buffer column j is cell
     (x, ys[j], zs[j])."""

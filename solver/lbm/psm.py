@@ -21,7 +21,8 @@ solid, dt = 1). With a body force, the fluid part of a solid cell receives the f
 
 Two forms of the same data. :class:`Solid` is the compact list a user or a test builds (slot k of
 each solid cell: phi, u_s, exchange, in any order). :class:`PSMField` is what the LBM kernels read:
-the slots ordered by x-plane with B per slot, so that each plane of a step copies its own slots into
+the slots ordered by x-plane with B per slot, also kept per plane in the kernels' form (B and a bit
+per cell, made when a list is attached), so that each plane of a step copies its own slots' u_s into
 plane buffers in cache, in slot order, and their exchange back (the mapper's list is in that order:
 the coupling attaches it after each map). Until session 11 the kernel gathered the slots cell by
 cell through the index and scattered the exchange back the same way: on a packed bed with solid in
@@ -61,15 +62,32 @@ def weight(phi: np.ndarray, tau: float, weighting: str) -> np.ndarray:
     raise ValueError(f"weighting={weighting!r} unknown; use one of {WEIGHTINGS}")
 
 
+@njit(cache=True, inline="always")
+def _weight_of(f, t, noble_torczynski):
+    """B of one phi (float64; ``t`` = tau - 1/2): :func:`weight`'s operations."""
+    return f * t / ((1.0 - f) + t) if noble_torczynski else f
+
+
 @njit(cache=True)
-def psm_weight(phi, tau, noble_torczynski, out):
-    """:func:`weight` into ``out`` (the population dtype), each B computed in float64 by the same
-    operations, then rounded once: the same values as ``weight(phi, tau, w).astype(out.dtype)``
-    (tested), without NumPy's temporaries (a map of the coupled bench's bed: 0.57 ms, measured)."""
+def plane_arrays(phi, tau, noble_torczynski, plane_offs, slot_cell, weight, pb, pbits):
+    """B of a slot list, per slot and in the kernels' per-plane form, in one pass: ``weight[g]`` =
+    :func:`weight` of ``phi[g]``, computed in float64 by the same operations and rounded once to the
+    population dtype (the same values as ``weight(...).astype(dtype)``: tested), without NumPy's
+    temporaries (0.57 ms a map of the coupled bench's bed, measured); ``pb[x, c]`` = that B for the
+    slot at cell c of plane x (flat y nz + z) and bit c of ``pbits[x]`` set (word c // 64, bit
+    c % 64). pb and pbits must be zero elsewhere (:meth:`PSMField.attach_slots` clears the planes of
+    the last list before). ``slot_cell`` in flat lattice cells, plane x's slots at plane_offs[x] ..
+    plane_offs[x + 1]."""
+    npl = pb.shape[1] - LANES
     t = tau - 0.5
-    for g in range(phi.shape[0]):
-        f = phi[g]
-        out[g] = f * t / ((1.0 - f) + t) if noble_torczynski else f
+    u1, u6, u63 = np.uint64(1), np.uint64(6), np.uint64(63)
+    for x in range(plane_offs.shape[0] - 1):
+        base = x * npl
+        for g in range(plane_offs[x], plane_offs[x + 1]):
+            weight[g] = _weight_of(phi[g], t, noble_torczynski)
+            c = np.uint64(slot_cell[g] - base)
+            pb[x, c] = weight[g]
+            pbits[x, c >> u6] |= u1 << (c & u63)
 
 
 @njit(cache=True)
@@ -281,9 +299,12 @@ class PSMField:
     solid of the last step), used in place, also in the population dtype: a step reads and writes
     them once per slot, and in float32 that is 28 instead of 52 bytes a slot (the LBM step of the
     coupled benchmark's packed bed, 60^3 with 84 % of the cells in slots, 7-13 % faster, measured in
-    one process against float64 slot arrays). Each plane of a step copies its slots' B and u_s into
-    plane buffers that stay in cache, collides, copies the exchange back and zeroes its B (generated
-    ``aa_step``), so a plane's fluid cells blend with B = 0.
+    one process against float64 slot arrays). The kernels read B per plane from ``plane_weight``
+    (nx, ny nz + LANES), B at the slots' cells and zero elsewhere, and which cells hold a slot from
+    ``plane_bits`` (nx, ny nz // 64 + 2) uint64, one bit a cell (:func:`plane_arrays`); both made
+    once per slot list by :meth:`attach_slots` (one scalar field: 1/Q of the population array), so a
+    plane's fluid cells blend with B = 0. Each plane of a step copies its slots' u_s into a plane
+    buffer that stays in cache, collides, and copies the exchange back (generated ``aa_step``).
 
     Made by :meth:`solver.lbm.fluid.Fluid.psm_field` (which knows the weighting); ``index`` may be
     shared with a mapper that rewrites it in place
@@ -299,6 +320,12 @@ class PSMField:
                              f"{index.dtype} {index.shape}")
         self.index = index
         self.dtype = np.dtype(dtype)
+        nx, npl = self.shape[0], self.shape[1] * self.shape[2]
+        # B and the solid bits per plane (kernel form, plane_arrays); planes_used: the planes of the
+        # attached list, cleared before the next list is filled in
+        self.plane_weight = np.zeros((nx, npl + LANES), self.dtype)
+        self.plane_bits = np.zeros((nx, npl // 64 + 2), np.uint64)
+        self._planes_used = np.zeros(nx, np.bool_)
         self.weighting = "noble_torczynski" if noble_torczynski else "paper"
         self.tau = float(tau)
         self._run_buffers = RunBuffers()  # the rigid bodies' runs (body_runs), kept between maps
@@ -326,7 +353,12 @@ class PSMField:
         if self._weight.shape[0] < m:  # B per slot, kept between maps
             self._weight = np.empty(m + m // 4, self.dtype)
         self.weight = self._weight[:m]
-        psm_weight(phi, self.tau, self.weighting == "noble_torczynski", self.weight)
+        used = self._planes_used
+        self.plane_weight[used] = 0  # the last list's planes (its arrays may be rewritten by now)
+        self.plane_bits[used] = 0
+        used[:] = plane_offs[1:] > plane_offs[:-1]
+        plane_arrays(phi, self.tau, self.weighting == "noble_torczynski", plane_offs, slot_cell, self.weight,
+                     self.plane_weight, self.plane_bits)
         self.bodies = None  # a new slot list: its rigid bodies (if any) attached again after it
 
     def attach_bodies(self, x, v, w, ptr, ent_p, ent_ii, ent_off, ent_n, pair_slot, pair_w, pair_j, pair_k,
