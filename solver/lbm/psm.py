@@ -77,17 +77,21 @@ def plane_arrays(phi, tau, noble_torczynski, plane_offs, slot_cell, weight, pb, 
     slot at cell c of plane x (flat y nz + z) and bit c of ``pbits[x]`` set (word c // 64, bit
     c % 64). pb and pbits must be zero elsewhere (:meth:`PSMField.attach_slots` clears the planes of
     the last list before). ``slot_cell`` in flat lattice cells, plane x's slots at plane_offs[x] ..
-    plane_offs[x + 1]."""
+    plane_offs[x + 1]. Returns -1, or the first slot whose cell is not in its plane (nothing is
+    written for it or after it: the caller clears and refuses the list)."""
     npl = pb.shape[1] - LANES
     t = tau - 0.5
-    u1, u6, u63 = np.uint64(1), np.uint64(6), np.uint64(63)
+    u1, u6, u63, un = np.uint64(1), np.uint64(6), np.uint64(63), np.uint64(npl)
     for x in range(plane_offs.shape[0] - 1):
         base = x * npl
         for g in range(plane_offs[x], plane_offs[x + 1]):
             weight[g] = _weight_of(phi[g], t, noble_torczynski)
-            c = np.uint64(slot_cell[g] - base)
+            c = np.uint64(slot_cell[g] - base)  # a cell below the plane wraps to a huge c
+            if c >= un:
+                return g
             pb[x, c] = weight[g]
             pbits[x, c >> u6] |= u1 << (c & u63)
+    return -1
 
 
 @njit(cache=True)
@@ -357,8 +361,19 @@ class PSMField:
         self.plane_weight[used] = 0  # the last list's planes (its arrays may be rewritten by now)
         self.plane_bits[used] = 0
         used[:] = plane_offs[1:] > plane_offs[:-1]
-        plane_arrays(phi, self.tau, self.weighting == "noble_torczynski", plane_offs, slot_cell, self.weight,
-                     self.plane_weight, self.plane_bits)
+        bad = plane_arrays(phi, self.tau, self.weighting == "noble_torczynski", plane_offs, slot_cell,
+                           self.weight, self.plane_weight, self.plane_bits)
+        if bad >= 0:  # the kernels would read and write outside the plane: refuse the list, keep none
+            x = int(np.searchsorted(plane_offs, bad, side="right")) - 1
+            self.plane_weight[used] = 0
+            self.plane_bits[used] = 0
+            self.attach_slots(np.zeros(self.shape[0] + 1, np.int64), np.zeros(0, np.int64), np.zeros(0),
+                              np.zeros((0, 3), self.dtype), np.zeros((0, 3), self.dtype))
+            npl = self.shape[1] * self.shape[2]
+            raise ValueError(f"attach_slots: slot {bad} is listed in plane x = {x} (plane_offs) but its cell "
+                             f"slot_cell[{bad}] = {int(slot_cell[bad])} lies outside that plane's cells "
+                             f"{x * npl} .. {(x + 1) * npl - 1}; order the slots by x-plane "
+                             "(psm.plane_order gives plane_offs and slot_cell from an index)")
         self.bodies = None  # a new slot list: its rigid bodies (if any) attached again after it
 
     def attach_bodies(self, x, v, w, ptr, ent_p, ent_ii, ent_off, ent_n, pair_slot, pair_w, pair_j, pair_k,

@@ -11,7 +11,7 @@ from solver.lbm.psm import PSMField, weight
 def test_field_takes_b_per_slot_in_the_population_dtype_and_refuses_slots_out_of_plane_order(precision):
     """PSMField.attach_slots computes B(phi) per slot (psm.weight) in the population dtype and keeps
     u_s and the exchange (also in the population dtype) as given, in place; plane offsets that do not
-    rise to the slot count and arrays of the wrong type are refused."""
+    rise to the slot count, a slot outside its plane and arrays of the wrong type are refused."""
     shape = (3, 4, 5)
     cells = np.array([0, 7, 33, 59])
     offs = np.array([0, 2, 3, 4])  # planes of 20 cells: cells 0, 7 | 33 | 59
@@ -24,6 +24,12 @@ def test_field_takes_b_per_slot_in_the_population_dtype_and_refuses_slots_out_of
     assert fd.weight.dtype == precision and fd.u_s is u and fd.exchange is ex
     with pytest.raises(ValueError, match="plane_offs must rise"):
         fd.attach_slots(np.array([0, 2, 3, 5]), cells, phi, u, ex)
+    # cell 59 (plane 2) listed in plane 1: refused with the slot and the fix, and no slot kept (the
+    # kernels would write outside the plane's arrays)
+    why = r"slot 3 is listed in plane x = 1 .* slot_cell\[3\] = 59 .*plane_order"
+    with pytest.raises(ValueError, match=why):
+        fd.attach_slots(np.array([0, 2, 4, 4]), cells, phi, u, ex)
+    assert fd.n_slots == 0 and not fd.plane_weight.any() and not fd.plane_bits.any()
     other = np.float32 if precision == np.float64 else np.float64
     with pytest.raises(ValueError, match=f"u_s must be C-contiguous {np.dtype(precision)}"):
         fd.attach_slots(offs, cells, phi, u.astype(other), ex)
