@@ -161,9 +161,10 @@ class Fluid:
         self._parity = 0
         self.time = 0
         self._no_index = np.full((1, 1, 1), -1, dtype=np.int32)
-        # the kernels' slot arguments without solid (never read): a field's types exactly (B, u_s and the
-        # exchange in the population dtype), so that a lattice with and without solid runs one compiled
-        # aa_step (another dtype here compiled it twice per float32 stencil, ~4.5 s cold each, measured)
+        # the kernels' slot arguments without solid (never read): a field's types exactly (the plane
+        # arrays of B and of the solid bits, u_s and the exchange in the population dtype), so that a
+        # lattice with and without solid runs one compiled aa_step (another dtype here compiled it
+        # twice per float32 stencil, ~4.5 s cold each, measured)
         self._no_slots = (np.zeros(shape[0] + 1, np.int64), np.zeros(0, np.int64),
                           np.zeros((1, 1), self.dtype), np.zeros((1, 1), np.uint64),
                           np.zeros((0, 3), self.dtype), np.zeros((0, 3), self.dtype))

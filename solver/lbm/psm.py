@@ -365,8 +365,6 @@ class PSMField:
                            self.weight, self.plane_weight, self.plane_bits)
         if bad >= 0:  # the kernels would read and write outside the plane: refuse the list, keep none
             x = int(np.searchsorted(plane_offs, bad, side="right")) - 1
-            self.plane_weight[used] = 0
-            self.plane_bits[used] = 0
             self.attach_slots(np.zeros(self.shape[0] + 1, np.int64), np.zeros(0, np.int64), np.zeros(0),
                               np.zeros((0, 3), self.dtype), np.zeros((0, 3), self.dtype))
             npl = self.shape[1] * self.shape[2]

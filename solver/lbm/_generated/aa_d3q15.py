@@ -635,7 +635,8 @@ def aa_step(x0, x1, f, g0, g1, g2, g3, g4, g5, g6, g7, g8, g9, g10, g11, g12, g1
     # are LANES wide (padded lanes of a run at the plane's last cells read and add zero there)
     npl = ny * nz if has_solid else 1
     nb = npl + LANES
-    bw, sx, sy, sz = np.zeros(nb, dt), np.zeros(nb, dt), np.zeros(nb, dt), np.zeros(nb, dt)
+    sx, sy, sz = np.zeros(nb, dt), np.zeros(nb, dt), np.zeros(nb, dt)
+    bw = np.zeros(1, dt)  # B: pb[x] on a plane with solid; no PSM segment reads it without
     acc = np.empty((6, LANES))  # the bodies' load pass: per-lane sums
     # which cells of the plane hold a slot, one bit each (cell y nz + z at bit (y nz + z) % 64 of
     # word (y nz + z) // 64; the field's pbits[x], set once per slot list): the segments are cut
@@ -643,7 +644,7 @@ def aa_step(x0, x1, f, g0, g1, g2, g3, g4, g5, g6, g7, g8, g9, g10, g11, g12, g1
     # pb and pbits are kept between steps: until session 27 each plane copied its slots' B into a
     # plane buffer and set their bits, and cleared both after it (the packed bed's LBM step
     # 5-10 % slower, the same bits; benchmarks/coupled.md)
-    bits = np.zeros(npl // 64 + 2, np.uint64)
+    bits = np.zeros(1, np.uint64)  # pbits[x] on a plane with solid, unread without
     u0, u1, u6, u56, u63, u64 = (np.uint64(0), np.uint64(1), np.uint64(6), np.uint64(56),
                                  np.uint64(63), np.uint64(64))
     full = np.uint64(2**CHUNK - 1)
